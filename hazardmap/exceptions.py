@@ -1,0 +1,51 @@
+"""One exception hierarchy for hazardmap.
+
+Every class also inherits the matching builtin, so callers that catch ``ValueError`` or
+``OSError`` keep working (the habit of rioxarray's ``MissingCRS(RioXarrayError)``).
+Messages say what was received, what was expected, and how to fix it.
+
+Exit codes used by the CLI (see README, "Exit codes"):
+
+====  ==========================================================
+code  meaning
+====  ==========================================================
+0     success
+1     internal error (a bug: please report it with ``--debug``)
+2     workflow or command-line usage error (:class:`WorkflowError`)
+3     input data error (:class:`InputDataError`, :class:`GridError`)
+4     output error (:class:`OutputError`)
+130   interrupted (Ctrl-C); temporaries removed
+====  ==========================================================
+"""
+
+from __future__ import annotations
+
+
+class HazardmapError(Exception):
+    """Base class of every error hazardmap raises on purpose."""
+
+    exit_code = 1
+
+
+class WorkflowError(HazardmapError, ValueError):
+    """A workflow file or command-line option is wrong (unknown key, bad type, bad value)."""
+
+    exit_code = 2
+
+
+class InputDataError(HazardmapError, ValueError):
+    """An input raster is missing, unreadable, or holds implausible values."""
+
+    exit_code = 3
+
+
+class GridError(InputDataError):
+    """A raster's grid is unusable: no CRS, rotated transform, no overlap, mismatched grids."""
+
+    exit_code = 3
+
+
+class OutputError(HazardmapError, OSError):
+    """An output cannot be written (exists already, unwritable directory, disk full)."""
+
+    exit_code = 4

@@ -1,0 +1,109 @@
+"""Terrain fields: slope, aspect and hillshade of a DEM DataArray, with CF metadata.
+
+One kernel per quantity (``hazardmap.kernels.terrain``), wrapped once here for in-memory
+arrays and once for dask (``map_overlap`` with a one-cell halo; the outer edge of the whole
+grid is extrapolated exactly as in memory), so both paths give the same numbers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import dask.array as dsa
+import numpy as np
+import numpy.typing as npt
+import xarray as xr
+
+from hazardmap.fields.grid import CellSizes, cell_sizes
+from hazardmap.kernels import terrain as kt
+
+GradientReducer = Callable[[npt.NDArray[np.floating], npt.NDArray[np.floating]], Any]
+
+SLOPE_ATTRS = {
+    "units": "degree",
+    "long_name": "slope angle (Horn 1981)",
+    "comment": "Horn (1981) 3x3 stencil as gdaldem slope -compute_edges; metric cell sizes",
+}
+ASPECT_ATTRS = {
+    "units": "degree",
+    "long_name": "slope aspect, clockwise from north, direction the slope faces",
+    "comment": "NaN on flat cells (zero gradient)",
+}
+ELEVATION_ATTRS = {"units": "m", "long_name": "surface elevation", "standard_name": "surface_altitude"}
+
+
+def _extrapolate_outer_halo(
+    block: npt.NDArray[np.float32], top: bool, bottom: bool, left: bool, right: bool
+) -> npt.NDArray[np.float32]:
+    """Replace the halo rows/columns on the grid's outer edge by odd reflection."""
+    zp = block.copy()
+    if top:
+        zp[0] = 2.0 * zp[1] - zp[2]
+    if bottom:
+        zp[-1] = 2.0 * zp[-2] - zp[-3]
+    if left:
+        zp[:, 0] = 2.0 * zp[:, 1] - zp[:, 2]
+    if right:
+        zp[:, -1] = 2.0 * zp[:, -2] - zp[:, -3]
+    return zp
+
+
+def _gradient_field(dem: xr.DataArray, sizes: CellSizes, reduce: GradientReducer) -> Any:
+    """Apply ``reduce(gx, gy)`` to the Horn gradient of ``dem``, numpy or dask."""
+    data = dem.data
+    ny, nx = dem.shape
+    dx_all = sizes.dx_m
+    dy_all = sizes.dy_m
+    if not isinstance(data, dsa.Array):
+        gx, gy = kt.horn_gradient(np.asarray(data, np.float32), dx_all, dy_all, "extrapolate")
+        return reduce(gx, gy)
+
+    z = data.astype(np.float32)
+    row_starts = np.cumsum((0, *z.chunks[0]))
+    col_starts = np.cumsum((0, *z.chunks[1]))
+
+    def block_fn(block: npt.NDArray[np.float32], block_info: Any = None) -> Any:
+        if block_info is None:  # dask meta inference
+            return np.empty((0, 0), np.float32)
+        i, j = block_info[0]["chunk-location"]
+        g0, g1 = int(row_starts[i]), int(row_starts[i + 1])
+        c0, c1 = int(col_starts[j]), int(col_starts[j + 1])
+        zp = _extrapolate_outer_halo(block, g0 == 0, g1 == ny, c0 == 0, c1 == nx)
+        rows = np.clip(np.arange(g0 - 1, g1 + 1), 0, ny - 1)
+        gx, gy = kt.horn_gradient_padded(
+            zp, dx_all[rows].reshape(-1, 1), dy_all[g0:g1].reshape(-1, 1)
+        )
+        return reduce(gx, gy)
+
+    padded = dsa.overlap.overlap(z, depth={0: 1, 1: 1}, boundary=np.nan)
+    return padded.map_blocks(
+        block_fn, dtype=np.float32, chunks=z.chunks, meta=np.empty((0, 0), np.float32)
+    )
+
+
+def _field(dem: xr.DataArray, values: Any, name: str, attrs: dict[str, str]) -> xr.DataArray:
+    out = dem.copy(data=values)
+    out.name = name
+    out.attrs = dict(attrs)
+    return out
+
+
+def slope(dem: xr.DataArray, sizes: CellSizes | None = None) -> xr.DataArray:
+    """Slope angle α (degrees) of a DEM (m), Horn (1981); NaN next to nodata."""
+    sizes = sizes or cell_sizes(dem)
+    return _field(dem, _gradient_field(dem, sizes, kt.slope_from_gradient), "slope", SLOPE_ATTRS)
+
+
+def aspect(dem: xr.DataArray, sizes: CellSizes | None = None) -> xr.DataArray:
+    """Aspect (degrees clockwise from north, the way the slope faces); NaN on flat cells."""
+    sizes = sizes or cell_sizes(dem)
+    return _field(
+        dem, _gradient_field(dem, sizes, kt.aspect_from_gradient), "aspect", ASPECT_ATTRS
+    )
+
+
+def hillshade(dem: xr.DataArray, sizes: CellSizes | None = None) -> npt.NDArray[np.float32]:
+    """Hillshade in [0, 1] (sun from the north-west at 45°) for quicklook maps, in memory."""
+    sizes = sizes or cell_sizes(dem)
+    return np.asarray(kt.hillshade(np.asarray(dem.values, np.float32), sizes.dx_m, sizes.dy_m))

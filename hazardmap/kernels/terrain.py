@@ -1,0 +1,171 @@
+"""Terrain kernels: Horn (1981) gradient, slope and aspect on one block.
+
+Plain numpy on a (y, x) block with row 0 to the north. Cell sizes are in metres and may
+vary per row (geographic grids: ``dx_m`` shrinks toward the pole), so both ``dx_m`` and
+``dy_m`` are a float or a 1-D array with one value per row.
+
+Horn, B. K. P. (1981), Hill shading and the reflectance map, Proc. IEEE 69(1), 14-47.
+The stencil is the one of GDAL's ``gdaldem slope``/``gdaldem aspect``. With
+``edges="extrapolate"`` the missing outer row/column is linearly extrapolated
+(z[-1] = 2 z[0] - z[1], an odd reflection), which is what ``gdaldem -compute_edges`` does.
+A NaN cell makes NaN exactly in the 3×3 neighbourhood it touches; nothing else is lost.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.floating]
+Spacing = float | npt.NDArray[np.floating]
+EdgeMode = Literal["extrapolate", "nan"]
+
+#: Halo (cells) the 3×3 Horn stencil needs on each side of a block.
+HORN_HALO = 1
+
+
+def _per_row(spacing: Spacing, ny: int, name: str) -> npt.NDArray[np.float64]:
+    """Return ``spacing`` as a (ny, 1) float64 column, checking shape and sign."""
+    arr = np.asarray(spacing, dtype=np.float64)
+    if arr.ndim == 0:
+        arr = np.full(ny, float(arr))
+    if arr.shape != (ny,):
+        raise ValueError(f"{name} must be a float or have one value per row ({ny}), got {arr.shape}")
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(f"{name} must be finite and positive (metres)")
+    return arr.reshape(ny, 1)
+
+
+def _pad(z: FloatArray, edges: EdgeMode) -> FloatArray:
+    """Pad a block by one cell: odd reflection (linear extrapolation) or NaN."""
+    if edges == "extrapolate":
+        return np.pad(z, 1, mode="reflect", reflect_type="odd")
+    return np.pad(z, 1, mode="constant", constant_values=np.nan)
+
+
+def horn_gradient_padded(
+    zp: FloatArray, dx_padded_m: npt.NDArray[np.float64], dy_m: npt.NDArray[np.float64]
+) -> tuple[FloatArray, FloatArray]:
+    """Horn gradient of the interior of a block already padded by one cell on each side.
+
+    Args:
+        zp: elevation (m), shape (ny+2, nx+2), float32.
+        dx_padded_m: cell width (m) per padded row, shape (ny+2, 1).
+        dy_m: cell height (m) per interior row, shape (ny, 1).
+
+    Returns:
+        (gx, gy) toward east and north (m/m), float32, shape (ny, nx).
+    """
+    row_term = (zp[:, 2:] - zp[:, :-2]) / (2.0 * dx_padded_m).astype(np.float32)
+    gx = (row_term[:-2] + 2.0 * row_term[1:-1] + row_term[2:]) / np.float32(4.0)
+    dzy = zp[:-2, :] - zp[2:, :]
+    gy = (dzy[:, :-2] + 2.0 * dzy[:, 1:-1] + dzy[:, 2:]) / (8.0 * dy_m).astype(np.float32)
+    return gx.astype(np.float32, copy=False), gy.astype(np.float32, copy=False)
+
+
+def horn_gradient(
+    z: FloatArray, dx_m: Spacing, dy_m: Spacing, edges: EdgeMode = "extrapolate"
+) -> tuple[FloatArray, FloatArray]:
+    """Horn (1981) gradient (∂z/∂east, ∂z/∂north), dimensionless (m/m).
+
+    .. math::
+        ∂z/∂x = [(c−a)/Δx_{r−1} + 2(f−d)/Δx_r + (i−g)/Δx_{r+1}] / 8,\\quad
+        ∂z/∂y = [(a+2b+c) − (g+2h+i)] / (8Δy)
+
+    with a b c the row to the north, d e f the centre row, g h i the row to the south.
+    On a grid with constant cell size this is exactly the GDAL stencil; on a geographic grid
+    each stencil row uses its own metric width.
+
+    Args:
+        z: elevation (m), shape (ny, nx); NaN is nodata.
+        dx_m: cell width east–west (m): float or one value per row.
+        dy_m: cell height north–south (m): float or one value per row.
+        edges: ``"extrapolate"`` (gdaldem ``-compute_edges``) or ``"nan"`` (rim left NaN).
+
+    Returns:
+        (gx, gy): gradient toward east and toward north (m/m), float32, shape of ``z``.
+    """
+    ny = z.shape[0]
+    dx = _per_row(dx_m, ny, "dx_m")
+    dy = _per_row(dy_m, ny, "dy_m")
+    zp = _pad(np.asarray(z, dtype=np.float32), edges)
+    return horn_gradient_padded(zp, np.pad(dx, ((1, 1), (0, 0)), mode="edge"), dy)
+
+
+def slope(
+    z: FloatArray, dx_m: Spacing, dy_m: Spacing, edges: EdgeMode = "extrapolate"
+) -> FloatArray:
+    """Slope angle α (degrees, in [0, 90)) from the Horn (1981) gradient.
+
+    .. math:: α = \\arctan\\sqrt{(∂z/∂x)^2 + (∂z/∂y)^2}
+
+    Args:
+        z: elevation (m), shape (ny, nx); NaN is nodata.
+        dx_m: cell width (m), float or per row.
+        dy_m: cell height (m), float or per row.
+        edges: edge handling, see :func:`horn_gradient`.
+
+    Returns:
+        Slope (degrees), float32; NaN where the 3×3 stencil touches a NaN.
+    """
+    return slope_from_gradient(*horn_gradient(z, dx_m, dy_m, edges))
+
+
+def slope_from_gradient(gx: FloatArray, gy: FloatArray) -> FloatArray:
+    """Slope (degrees) from gradient components (m/m): α = atan |∇z|."""
+    return np.degrees(np.arctan(np.hypot(gx, gy))).astype(np.float32, copy=False)
+
+
+def aspect(
+    z: FloatArray, dx_m: Spacing, dy_m: Spacing, edges: EdgeMode = "extrapolate"
+) -> FloatArray:
+    """Aspect (degrees clockwise from north, in [0, 360)): the direction the slope faces.
+
+    .. math:: A = \\operatorname{atan2}(−∂z/∂x,\\; −∂z/∂y)
+
+    i.e. the azimuth of the downslope direction −∇z. NaN on flat cells (zero gradient), as
+    ``gdaldem aspect`` leaves them nodata.
+
+    Args:
+        z: elevation (m), shape (ny, nx); NaN is nodata.
+        dx_m: cell width (m), float or per row.
+        dy_m: cell height (m), float or per row.
+        edges: edge handling, see :func:`horn_gradient`.
+
+    Returns:
+        Aspect (degrees), float32.
+    """
+    return aspect_from_gradient(*horn_gradient(z, dx_m, dy_m, edges))
+
+
+def aspect_from_gradient(gx: FloatArray, gy: FloatArray) -> FloatArray:
+    """Aspect (degrees clockwise from north, NaN where flat) from gradient components (m/m)."""
+    az = np.degrees(np.arctan2(-gx, -gy))
+    az = np.where(az < 0, az + 360.0, az)
+    az = np.where(az >= 360.0, az - 360.0, az)
+    az = np.where((gx == 0) & (gy == 0), np.nan, az)
+    return az.astype(np.float32, copy=False)
+
+
+def hillshade(
+    z: FloatArray,
+    dx_m: Spacing,
+    dy_m: Spacing,
+    azimuth_deg: float = 315.0,
+    altitude_deg: float = 45.0,
+) -> FloatArray:
+    """Lambertian hillshade in [0, 1] (dimensionless) from the Horn gradient, for maps.
+
+    .. math:: H = \\max(0, \\sin φ \\cos α + \\cos φ \\sin α \\cos(θ − A))
+
+    with φ the sun altitude, θ its azimuth, α slope, A aspect.
+    """
+    gx, gy = horn_gradient(z, dx_m, dy_m, "extrapolate")
+    alt = np.radians(altitude_deg)
+    az = np.radians(azimuth_deg)
+    # Unit normal (east, north, up) ∝ (−gx, −gy, 1); sun vector (sinθ cosφ, cosθ cosφ, sinφ).
+    norm = np.sqrt(1.0 + gx * gx + gy * gy)
+    shade = (np.sin(alt) - gx * np.sin(az) * np.cos(alt) - gy * np.cos(az) * np.cos(alt)) / norm
+    return np.clip(shade, 0.0, 1.0).astype(np.float32, copy=False)
