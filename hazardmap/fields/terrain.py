@@ -71,8 +71,10 @@ def _gradient_field(dem: xr.DataArray, sizes: CellSizes, reduce: GradientReducer
         c0, c1 = int(col_starts[j]), int(col_starts[j + 1])
         zp = _extrapolate_outer_halo(block, g0 == 0, g1 == ny, c0 == 0, c1 == nx)
         rows = np.clip(np.arange(g0 - 1, g1 + 1), 0, ny - 1)
+        top, bottom, left, right = g0 == 0, g1 == ny, c0 == 0, c1 == nx
+        corners = (top and left, top and right, bottom and left, bottom and right)
         gx, gy = kt.horn_gradient_padded(
-            zp, dx_all[rows].reshape(-1, 1), dy_all[g0:g1].reshape(-1, 1)
+            zp, dx_all[rows].reshape(-1, 1), dy_all[g0:g1].reshape(-1, 1), corners
         )
         return reduce(gx, gy)
 

@@ -46,7 +46,10 @@ def _pad(z: FloatArray, edges: EdgeMode) -> FloatArray:
 
 
 def horn_gradient_padded(
-    zp: FloatArray, dx_padded_m: npt.NDArray[np.float64], dy_m: npt.NDArray[np.float64]
+    zp: FloatArray,
+    dx_padded_m: npt.NDArray[np.float64],
+    dy_m: npt.NDArray[np.float64],
+    outer_corners: tuple[bool, bool, bool, bool] = (False, False, False, False),
 ) -> tuple[FloatArray, FloatArray]:
     """Horn gradient of the interior of a block already padded by one cell on each side.
 
@@ -54,6 +57,9 @@ def horn_gradient_padded(
         zp: elevation (m), shape (ny+2, nx+2), float32.
         dx_padded_m: cell width (m) per padded row, shape (ny+2, 1).
         dy_m: cell height (m) per interior row, shape (ny, 1).
+        outer_corners: which of the block's corners (top-left, top-right, bottom-left,
+            bottom-right) are corners of the whole grid; there the window is built as
+            ``gdaldem -compute_edges`` builds it (see :func:`_gdal_corner_window`).
 
     Returns:
         (gx, gy) toward east and north (m/m), float32, shape (ny, nx).
@@ -62,7 +68,39 @@ def horn_gradient_padded(
     gx = (row_term[:-2] + 2.0 * row_term[1:-1] + row_term[2:]) / np.float32(4.0)
     dzy = zp[:-2, :] - zp[2:, :]
     gy = (dzy[:, :-2] + 2.0 * dzy[:, 1:-1] + dzy[:, 2:]) / (8.0 * dy_m).astype(np.float32)
+    # The stencil gives the centre weight 0: a nodata centre must still give nodata.
+    centre_nan = np.isnan(zp[1:-1, 1:-1])
+    gx[centre_nan] = np.nan
+    gy[centre_nan] = np.nan
+    ny, nx = gx.shape
+    for (top, left), is_outer in zip(
+        ((True, True), (True, False), (False, True), (False, False)), outer_corners, strict=True
+    ):
+        if is_outer:
+            r, c = (0 if top else ny - 1), (0 if left else nx - 1)
+            w = _gdal_corner_window(zp[r : r + 3, c : c + 3], left)
+            per_row = (w[:, 2] - w[:, 0]) / (2.0 * dx_padded_m[r : r + 3, 0])
+            gx[r, c] = (per_row @ _ROW_WEIGHTS) / 4.0
+            gy[r, c] = ((w[0] - w[2]) @ _ROW_WEIGHTS) / (8.0 * dy_m[r, 0])
     return gx.astype(np.float32, copy=False), gy.astype(np.float32, copy=False)
+
+
+_ROW_WEIGHTS = np.array([1.0, 2.0, 1.0])
+
+
+def _gdal_corner_window(window: FloatArray, left: bool) -> npt.NDArray[np.float64]:
+    """The 3×3 window ``gdaldem -compute_edges`` uses at a corner of the grid.
+
+    On its first and last lines GDAL extrapolates the missing row (2·z₀ − z₁) but replicates
+    the edge column instead of extrapolating it, so at the four corners the outside column
+    equals the edge column.
+    """
+    w = np.array(window, dtype=np.float64)
+    if left:
+        w[:, 0] = w[:, 1]
+    else:
+        w[:, 2] = w[:, 1]
+    return w
 
 
 def horn_gradient(
@@ -91,7 +129,8 @@ def horn_gradient(
     dx = _per_row(dx_m, ny, "dx_m")
     dy = _per_row(dy_m, ny, "dy_m")
     zp = _pad(np.asarray(z, dtype=np.float32), edges)
-    return horn_gradient_padded(zp, np.pad(dx, ((1, 1), (0, 0)), mode="edge"), dy)
+    corners = (edges == "extrapolate",) * 4
+    return horn_gradient_padded(zp, np.pad(dx, ((1, 1), (0, 0)), mode="edge"), dy, corners)
 
 
 def slope(
