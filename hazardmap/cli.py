@@ -95,24 +95,34 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    run = sub.add_parser("run", help="run a workflow file",
-                         epilog="example: hazardmap run workflows/demo.toml --overwrite")
+    run = sub.add_parser(
+        "run",
+        help="run a workflow file",
+        epilog="example: hazardmap run workflows/demo.toml --overwrite",
+    )
     run.add_argument("workflow", type=Path, help="workflow TOML file")
     run.add_argument("--out", type=Path, help="output directory (default: [output] dir)")
     run.add_argument("--overwrite", action="store_true", help="replace an existing output")
     run.set_defaults(func=_cmd_run)
 
-    val = sub.add_parser("validate", help="check a workflow and its inputs, write nothing",
-                         epilog="example: hazardmap validate workflows/demo.toml")
+    val = sub.add_parser(
+        "validate",
+        help="check a workflow and its inputs, write nothing",
+        epilog="example: hazardmap validate workflows/demo.toml",
+    )
     val.add_argument("workflow", type=Path)
     val.set_defaults(func=_cmd_validate)
 
-    syn = sub.add_parser("synth", help="write a synthetic DEM GeoTIFF",
-                         epilog="example: hazardmap synth ridge ridge.tif --size 256")
+    syn = sub.add_parser(
+        "synth",
+        help="write a synthetic DEM GeoTIFF",
+        epilog="example: hazardmap synth ridge ridge.tif --size 256",
+    )
     syn.add_argument("kind", choices=KINDS)
     syn.add_argument("out", type=Path)
-    syn.add_argument("--size", type=int, nargs="+", default=[200], metavar="N",
-                     help="rows [cols] (default 200)")
+    syn.add_argument(
+        "--size", type=int, nargs="+", default=[200], metavar="N", help="rows [cols] (default 200)"
+    )
     syn.add_argument("--cell-size-m", type=float, default=5.0)
     syn.add_argument("--slope-deg", type=float, default=35.0)
     syn.add_argument("--aspect-deg", type=float, default=0.0)
@@ -135,8 +145,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hazardmap`` console script; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    level = logging.ERROR if args.quiet else (logging.DEBUG if args.verbose > 1 else
-                                              logging.INFO if args.verbose else logging.WARNING)
+    level = (
+        logging.ERROR
+        if args.quiet
+        else (
+            logging.DEBUG if args.verbose > 1 else logging.INFO if args.verbose else logging.WARNING
+        )
+    )
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     try:
         return int(args.func(args))

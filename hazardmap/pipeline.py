@@ -115,15 +115,21 @@ def map_hazard(
     terrain = terrain_dataset(dem, sizes)
     per_scenario = [
         scenario_dataset(
-            terrain["slope"], _depth_on_grid(depth, dem, name), density_kg_m3, tau_star_pa,
-            params, sizes,
+            terrain["slope"],
+            _depth_on_grid(depth, dem, name),
+            density_kg_m3,
+            tau_star_pa,
+            params,
+            sizes,
         )
         for name, depth in depths.items()
     ]
     scen = xr.concat(per_scenario, dim="scenario", combine_attrs="override")
     scen = scen.assign_coords(scenario=("scenario", np.array(list(depths), dtype=object)))
     scen["scenario"].attrs = {"long_name": "snow-depth scenario name"}
-    ds = xr.merge([terrain.drop_vars("spatial_ref", errors="ignore"), scen], combine_attrs="override")
+    ds = xr.merge(
+        [terrain.drop_vars("spatial_ref", errors="ignore"), scen], combine_attrs="override"
+    )
     ds.attrs = {
         "Conventions": "CF-1.8",
         "title": "slab-avalanche triggering hazard (weak-layer fluid-solid transition model)",
@@ -223,18 +229,23 @@ def write_outputs(ds: xr.Dataset, wf: Workflow, stage: Path, summary: dict[str, 
             writers.write_geotiff(ds[name], stage / "terrain" / f"{name}.tif", tags)
     sizes = cell_sizes(ds)
     shade = ft.hillshade(ds["elevation"], sizes) if "png" in formats else None
-    for name in wf.scenarios:
-        sdir = stage / name.name
+    for scen in wf.scenarios:
+        sdir = stage / scen.name
         sdir.mkdir(exist_ok=True)
-        one = ds.sel(scenario=name.name)
+        one = ds.sel(scenario=scen.name)
         if "geotiff" in formats:
             for layer in writers.geotiff_layers(ds, SCENARIO_LAYERS):
                 writers.write_geotiff(one[layer], sdir / f"{layer}.tif", tags)
         if shade is not None:
             b = ds.rio.bounds()
-            quicklook(shade, np.asarray(one["hazard_class"].values),
-                      (b[0], b[2], b[1], b[3]), float(sizes.dx_m.mean() * ds.sizes["x"]),
-                      f"{name.name}: hazard classes", sdir / "quicklook.png")
+            quicklook(
+                shade,
+                np.asarray(one["hazard_class"].values),
+                (b[0], b[2], b[1], b[3]),
+                float(sizes.dx_m.mean() * ds.sizes["x"]),
+                f"{scen.name}: hazard classes",
+                sdir / "quicklook.png",
+            )
     writers.write_json(summary, stage / "summary.json")
 
 
@@ -251,8 +262,12 @@ def run_workflow(wf: Workflow, out: Path | None = None, overwrite: bool | None =
     if attribution:
         attrs["data_attribution"] = attribution
     ds = map_hazard(
-        dem, depths, density_kg_m3=wf.density_kg_m3, tau_star_pa=wf.tau_star_pa,
-        connectivity=wf.connectivity, attrs=attrs,
+        dem,
+        depths,
+        density_kg_m3=wf.density_kg_m3,
+        tau_star_pa=wf.tau_star_pa,
+        connectivity=wf.connectivity,
+        attrs=attrs,
     )
     with staged_directory(out_dir, overwrite) as stage:
         summary = summarise(ds, wf, time.perf_counter() - start)

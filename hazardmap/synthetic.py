@@ -68,11 +68,14 @@ def surface(
 ) -> npt.NDArray[np.float32]:
     """Elevation array (m) of a synthetic terrain ``kind`` (see module docstring)."""
     tan = np.tan(np.radians(slope_deg))
-    ny, nx = shape
+    nx = shape[1]
     if kind == "plane":
         return plane_surface(shape, cell_size_m, slope_deg, aspect_deg)
     if kind == "cone":
-        return (BASE_ELEVATION_M + tan * (_radial(shape, cell_size_m).max() - _radial(shape, cell_size_m))).astype(np.float32)
+        return (
+            BASE_ELEVATION_M
+            + tan * (_radial(shape, cell_size_m).max() - _radial(shape, cell_size_m))
+        ).astype(np.float32)
     if kind == "bowl":
         return (BASE_ELEVATION_M + tan * _radial(shape, cell_size_m)).astype(np.float32)
     e, _ = _grid(shape, cell_size_m)
@@ -97,7 +100,7 @@ def synthetic_dem(
     if kind not in KINDS:
         raise WorkflowError(f"unknown synthetic terrain {kind!r}; choose one of {', '.join(KINDS)}")
     if min(shape) < 3 or cell_size_m <= 0:
-        raise WorkflowError(f"synthetic DEM needs at least 3x3 cells and a positive cell size")
+        raise WorkflowError("synthetic DEM needs at least 3x3 cells and a positive cell size")
     z = surface(kind, shape, cell_size_m, slope_deg, aspect_deg)
     transform = Affine(cell_size_m, 0.0, ORIGIN_XY[0], 0.0, -cell_size_m, ORIGIN_XY[1])
     attrs = {"units": "m", "source": f"hazardmap synthetic {kind}, slope {slope_deg} deg"}

@@ -172,7 +172,9 @@ def _size(value: Any, source: str) -> tuple[int, int]:
 def _dem(table: dict[str, Any], base: Path, source: str) -> DemConfig:
     d = _section(table, "dem", source)
     if ("path" in d) == ("synthetic" in d):
-        raise WorkflowError(f"{source}: [dem] needs exactly one of path = '...' or synthetic = '...'")
+        raise WorkflowError(
+            f"{source}: [dem] needs exactly one of path = '...' or synthetic = '...'"
+        )
     return DemConfig(
         path=_resolve(base, d.get("path")),
         synthetic=d.get("synthetic"),
@@ -211,7 +213,9 @@ def _scenarios(items: Any, base: Path, source: str) -> tuple[Scenario, ...]:
     return tuple(out)
 
 
-def parse_workflow(data: Mapping[str, Any], source: str = "<workflow>", base: Path | None = None) -> Workflow:
+def parse_workflow(
+    data: Mapping[str, Any], source: str = "<workflow>", base: Path | None = None
+) -> Workflow:
     """Validate a parsed TOML mapping into a :class:`Workflow`.
 
     Args:

@@ -7,6 +7,7 @@ linear unit); a geographic CRS gives per-row sizes on its ellipsoid (pyproj.Geod
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -108,7 +109,7 @@ def make_grid_array(
     transform: Affine,
     crs: CRS | str | None,
     name: str = "elevation",
-    attrs: dict[str, object] | None = None,
+    attrs: Mapping[str, object] | None = None,
 ) -> xr.DataArray:
     """A (y, x) DataArray with coordinates, CRS and transform attached (rioxarray)."""
     ny, nx = values.shape

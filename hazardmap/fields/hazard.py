@@ -34,7 +34,9 @@ LAYER_ATTRS: dict[str, dict[str, Any]] = {
     },
     "shear_stress": {
         "units": "Pa",
-        "long_name": "weak-layer shear stress tau = rho g h_parallel sin(alpha) cos(alpha) (eq. 13)",
+        "long_name": (
+            "weak-layer shear stress tau = rho g h_parallel sin(alpha) cos(alpha) (eq. 13)"
+        ),
     },
     "stress_ratio": {
         "units": "1",
@@ -57,7 +59,9 @@ LAYER_ATTRS: dict[str, dict[str, Any]] = {
     },
     "trigger_distance": {
         "units": "m",
-        "long_name": "geodesic distance through the collapse domain to the nearest triggerable cell",
+        "long_name": (
+            "geodesic distance through the collapse domain to the nearest triggerable cell"
+        ),
     },
 }
 
@@ -103,7 +107,11 @@ def scenario_arrays(
     distance = None
     if params.trigger_distance or params.max_propagation_m is not None:
         distance = kconn.trigger_distance(
-            domain, trig, sizes.dx_m, sizes.dy_m, params.connectivity,
+            domain,
+            trig,
+            sizes.dx_m,
+            sizes.dy_m,
+            params.connectivity,
             np.inf if params.max_propagation_m is None else params.max_propagation_m,
         )
     remote = kconn.remote_trigger(flat, connected, distance, params.max_propagation_m)

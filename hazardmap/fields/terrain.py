@@ -30,7 +30,11 @@ ASPECT_ATTRS = {
     "long_name": "slope aspect, clockwise from north, direction the slope faces",
     "comment": "NaN on flat cells (zero gradient)",
 }
-ELEVATION_ATTRS = {"units": "m", "long_name": "surface elevation", "standard_name": "surface_altitude"}
+ELEVATION_ATTRS = {
+    "units": "m",
+    "long_name": "surface elevation",
+    "standard_name": "surface_altitude",
+}
 
 
 def _extrapolate_outer_halo(
@@ -100,9 +104,7 @@ def slope(dem: xr.DataArray, sizes: CellSizes | None = None) -> xr.DataArray:
 def aspect(dem: xr.DataArray, sizes: CellSizes | None = None) -> xr.DataArray:
     """Aspect (degrees clockwise from north, the way the slope faces); NaN on flat cells."""
     sizes = sizes or cell_sizes(dem)
-    return _field(
-        dem, _gradient_field(dem, sizes, kt.aspect_from_gradient), "aspect", ASPECT_ATTRS
-    )
+    return _field(dem, _gradient_field(dem, sizes, kt.aspect_from_gradient), "aspect", ASPECT_ATTRS)
 
 
 def hillshade(dem: xr.DataArray, sizes: CellSizes | None = None) -> npt.NDArray[np.float32]:

@@ -17,6 +17,7 @@ import rasterio.errors
 import xarray as xr
 from affine import Affine
 from pyproj import CRS
+from pyproj.exceptions import CRSError
 from rasterio.warp import Resampling, reproject
 
 from hazardmap.exceptions import GridError, InputDataError
@@ -59,7 +60,9 @@ def _read_band(
     try:
         data = ds.read(band, masked=True)
     except rasterio.errors.RasterioError as exc:
-        raise InputDataError(f"{what} {path}: cannot read band {band} ({exc}); file corrupt?") from exc
+        raise InputDataError(
+            f"{what} {path}: cannot read band {band} ({exc}); file corrupt?"
+        ) from exc
     values = np.ma.filled(data.astype(np.float32), np.nan)
     values[~np.isfinite(values)] = np.nan
     transform = ds.transform
@@ -91,7 +94,7 @@ def read_dem(path: Path, crs: str | None = None, band: int | None = None) -> xr.
     if crs is not None:
         try:
             use_crs = CRS.from_user_input(crs)
-        except Exception as exc:  # pyproj raises CRSError, a plain Exception subclass
+        except CRSError as exc:
             raise GridError(f"[dem] crs = {crs!r} is not a CRS pyproj understands") from exc
     elif file_crs is None:
         raise GridError(
@@ -180,9 +183,7 @@ def check_depth_values(depth: npt.NDArray[np.floating], source: str) -> None:
         )
 
 
-def depth_array(
-    values: npt.NDArray[np.floating], dem: xr.DataArray, source: str
-) -> xr.DataArray:
+def depth_array(values: npt.NDArray[np.floating], dem: xr.DataArray, source: str) -> xr.DataArray:
     """Wrap depth values on the DEM grid as a DataArray with CF attributes."""
     da = dem.copy(data=np.asarray(values, dtype=np.float32))
     da.name = "snow_depth"

@@ -42,7 +42,9 @@ def collapse_domain(depth_m: FloatArray, min_depth_m: float) -> BoolArray:
         return np.asarray(depth_m >= min_depth_m)
 
 
-def triggerable(domain: BoolArray, tau_pa: FloatArray, tau_star_pa: FloatArray | float) -> BoolArray:
+def triggerable(
+    domain: BoolArray, tau_pa: FloatArray, tau_star_pa: FloatArray | float
+) -> BoolArray:
     """Triggerable cells T = W ∧ τ > τ* (the collapsed layer stays fluid, paper §3.3 i)."""
     with np.errstate(invalid="ignore"):
         return np.asarray(domain & (tau_pa > tau_star_pa))

@@ -32,7 +32,9 @@ def _per_row(spacing: Spacing, ny: int, name: str) -> npt.NDArray[np.float64]:
     if arr.ndim == 0:
         arr = np.full(ny, float(arr))
     if arr.shape != (ny,):
-        raise ValueError(f"{name} must be a float or have one value per row ({ny}), got {arr.shape}")
+        raise ValueError(
+            f"{name} must be a float or have one value per row ({ny}), got {arr.shape}"
+        )
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise ValueError(f"{name} must be finite and positive (metres)")
     return arr.reshape(ny, 1)

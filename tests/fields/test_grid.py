@@ -22,7 +22,8 @@ def test_geographic_plane_at_47n__slope_and_aspect_within_0_05_deg() -> None:
     lat = transform.f - res * (np.arange(ny) + 0.5)
     lon2, lat2 = np.meshgrid(lon, lat)
     tm = Transformer.from_crs(
-        "EPSG:4326", f"+proj=tmerc +lat_0={lat.mean()} +lon_0={lon.mean()} +ellps=WGS84",
+        "EPSG:4326",
+        f"+proj=tmerc +lat_0={lat.mean()} +lon_0={lon.mean()} +ellps=WGS84",
         always_xy=True,
     )
     east, north = tm.transform(lon2, lat2)
@@ -41,20 +42,37 @@ def test_geographic_plane_at_47n__slope_and_aspect_within_0_05_deg() -> None:
 def test_real_dem_reprojected_to_4326__median_slope_within_0_5_deg() -> None:
     with rasterio.open(BUNDLED_DEM) as src:
         z = src.read(1, masked=True).astype("float32").filled(np.nan)
-        dst_t, w, h = calculate_default_transform(src.crs, "EPSG:4326", src.width, src.height,
-                                                  *src.bounds)
+        dst_t, w, h = calculate_default_transform(
+            src.crs, "EPSG:4326", src.width, src.height, *src.bounds
+        )
         projected = make_grid_array(z, src.transform, src.crs)
         src_crs, src_t = src.crs, src.transform
     geo = np.full((h, w), np.nan, np.float32)
-    reproject(z, geo, src_transform=src_t, src_crs=src_crs, src_nodata=np.nan,
-              dst_transform=dst_t, dst_crs="EPSG:4326", dst_nodata=np.nan,
-              resampling=Resampling.bilinear)
+    reproject(
+        z,
+        geo,
+        src_transform=src_t,
+        src_crs=src_crs,
+        src_nodata=np.nan,
+        dst_transform=dst_t,
+        dst_crs="EPSG:4326",
+        dst_nodata=np.nan,
+        resampling=Resampling.bilinear,
+    )
     slope_geo = ft.slope(make_grid_array(geo, dst_t, "EPSG:4326")).values
     slope_proj = ft.slope(projected).values.astype(np.float32)
     back = np.full((h, w), np.nan, np.float32)
-    reproject(slope_proj, back, src_transform=src_t, src_crs=src_crs, src_nodata=np.nan,
-              dst_transform=dst_t, dst_crs="EPSG:4326", dst_nodata=np.nan,
-              resampling=Resampling.bilinear)
+    reproject(
+        slope_proj,
+        back,
+        src_transform=src_t,
+        src_crs=src_crs,
+        src_nodata=np.nan,
+        dst_transform=dst_t,
+        dst_crs="EPSG:4326",
+        dst_nodata=np.nan,
+        resampling=Resampling.bilinear,
+    )
     both = np.isfinite(slope_geo) & np.isfinite(back)
     assert both.sum() > 100_000
     assert float(np.median(np.abs(slope_geo - back)[both])) < 0.5

@@ -117,7 +117,8 @@ def test_horn_gradient__rejects_bad_spacing() -> None:
 
 
 elevations = arrays(
-    np.float32, st.tuples(st.integers(3, 12), st.integers(3, 12)),
+    np.float32,
+    st.tuples(st.integers(3, 12), st.integers(3, 12)),
     elements=st.floats(1000, 1100, width=32),
 )
 
