@@ -22,6 +22,7 @@ examples:
   hazardmap run workflows/demo.toml --out out/demo --overwrite
   hazardmap synth valley valley.tif --size 200 300 --cell-size-m 5 --slope-deg 35
   hazardmap validate workflows/demo.toml
+  hazardmap compare out/demo/hazard.nc --base hs25 --against hs60
   hazardmap template > my_workflow.toml
   hazardmap model --depth-m 0.4 --slope-deg 35 --plot out/model
 """
@@ -41,12 +42,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from hazardmap.pipeline import load_dem, load_depths
+    from hazardmap.pipeline import load_dem, scenario_inputs
     from hazardmap.workflow import load_workflow
 
     wf = load_workflow(args.workflow)
     dem = load_dem(wf)
-    load_depths(wf, dem)
+    scenario_inputs(wf, dem)
     print(f"{args.workflow}: OK ({len(wf.scenarios)} scenarios, DEM {dem.shape[0]}x{dem.shape[1]})")
     return 0
 
@@ -69,6 +70,14 @@ def _cmd_synth(args: argparse.Namespace) -> int:
         tmp.unlink(missing_ok=True)
         raise OutputError(f"cannot write {out} ({exc})") from exc
     print(f"wrote {out} ({shape[0]}x{shape[1]} cells of {args.cell_size_m} m)")
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from hazardmap.compare_cli import compare_result
+
+    out = compare_result(args.result, args.base, args.against, args.out, args.overwrite)
+    print(f"comparison written to {out}")
     return 0
 
 
@@ -128,6 +137,18 @@ def build_parser() -> argparse.ArgumentParser:
     syn.add_argument("--aspect-deg", type=float, default=0.0)
     syn.add_argument("--overwrite", action="store_true")
     syn.set_defaults(func=_cmd_synth)
+
+    cmp = sub.add_parser(
+        "compare",
+        help="compare two scenarios of an existing hazard.nc",
+        epilog="example: hazardmap compare out/demo/hazard.nc --base hs25 --against hs60",
+    )
+    cmp.add_argument("result", type=Path, help="hazard.nc written by hazardmap run")
+    cmp.add_argument("--base", required=True, help="base scenario A")
+    cmp.add_argument("--against", required=True, help="scenario B compared with A")
+    cmp.add_argument("--out", type=Path, help="output directory (default: beside the file)")
+    cmp.add_argument("--overwrite", action="store_true")
+    cmp.set_defaults(func=_cmd_compare)
 
     tpl = sub.add_parser("template", help="print a commented workflow template")
     tpl.set_defaults(func=_cmd_template)

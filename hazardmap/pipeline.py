@@ -2,56 +2,63 @@
 
 - :func:`map_hazard` is the Python API: an xarray DEM and depths in, an ``xarray.Dataset``
   of every layer out, no files.
-- :func:`run_workflow` runs a validated :class:`~hazardmap.workflow.Workflow`: reads the
-  inputs, checks them before any work, maps every scenario (terrain once), and writes the
-  outputs atomically.
+- :func:`run_workflow` runs a validated :class:`~hazardmap.workflow.Workflow`: reads and
+  checks every input before any work, computes the terrain once (slope, aspect, and wind
+  exposure once per distinct wind setting), maps every scenario, compares them, and writes
+  the outputs atomically.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import xarray as xr
+from tqdm.auto import tqdm
 
 from hazardmap import __version__
 from hazardmap.exceptions import InputDataError
+from hazardmap.fields import snow as fsnow
 from hazardmap.fields import terrain as ft
 from hazardmap.fields.grid import CellSizes, cell_sizes, grid_crs
-from hazardmap.fields.hazard import (
-    ConnectivityParams,
-    class_areas_m2,
-    class_counts,
-    scenario_dataset,
-)
+from hazardmap.fields.hazard import ConnectivityParams, scenario_dataset
 from hazardmap.fields.terrain import ELEVATION_ATTRS
-from hazardmap.io import writers
-from hazardmap.io.quicklook import quicklook
+from hazardmap.fields.weak_layer import temperature_field
 from hazardmap.io.rasters import check_depth_values, depth_array, read_dem, read_depth_raster
-from hazardmap.io.staging import check_target, staged_directory
+from hazardmap.io.staging import check_target
+from hazardmap.kernels import weak_layer as kwl
+from hazardmap.outputs import write_run
 from hazardmap.synthetic import synthetic_dem
-from hazardmap.workflow import Workflow
+from hazardmap.workflow import DepthSpec, WeakLayerSpec, WindSpec, Workflow, resolved_workflow
 
 log = logging.getLogger(__name__)
 
-TERRAIN_LAYERS = ("elevation", "slope", "aspect")
-SCENARIO_LAYERS = (
-    "snow_depth",
-    "slab_thickness",
-    "shear_stress",
-    "stress_ratio",
-    "triggerable",
-    "remote_trigger",
-    "hazard_class",
-    "trigger_distance",
-)
-
 DepthInput = float | xr.DataArray
+
+
+@dataclass(frozen=True)
+class ScenarioInput:
+    """One scenario for :func:`map_hazard`: depth and its slab / weak-layer / wind settings.
+
+    Attributes:
+        depth: vertical snow depth h_∥ (m), a number or a (y, x) array on the DEM grid.
+        density_kg_m3: slab density ρ (kg m⁻³); None takes map_hazard's default.
+        tau_star_pa: critical stress τ* (Pa), a number or a (y, x) array; None: default.
+        wind: wind loading applied to the depth before eq. 13, or None.
+        description: resolved parameters recorded on the scenario coordinate.
+    """
+
+    depth: DepthInput
+    density_kg_m3: float | None = None
+    tau_star_pa: float | xr.DataArray | None = None
+    wind: WindSpec | None = None
+    description: Mapping[str, Any] = field(default_factory=dict)
 
 
 def terrain_dataset(dem: xr.DataArray, sizes: CellSizes) -> xr.Dataset:
@@ -59,11 +66,7 @@ def terrain_dataset(dem: xr.DataArray, sizes: CellSizes) -> xr.Dataset:
     elevation = dem.astype(np.float32)
     elevation.attrs = dict(ELEVATION_ATTRS)
     return xr.Dataset(
-        {
-            "elevation": elevation,
-            "slope": ft.slope(dem, sizes),
-            "aspect": ft.aspect(dem, sizes),
-        }
+        {"elevation": elevation, "slope": ft.slope(dem, sizes), "aspect": ft.aspect(dem, sizes)}
     )
 
 
@@ -83,12 +86,78 @@ def _depth_on_grid(depth: DepthInput, dem: xr.DataArray, name: str) -> xr.DataAr
     return depth_array(values, dem, source=f"uniform {depth} m")
 
 
+class _WindCache:
+    """Wind exposure Sx computed once per distinct (direction, dmax, sector, step)."""
+
+    def __init__(self, dem: xr.DataArray, sizes: CellSizes) -> None:
+        self.dem, self.sizes = dem, sizes
+        self.fields: dict[tuple[float, float, float, float], xr.DataArray] = {}
+
+    def get(self, wind: WindSpec) -> xr.DataArray:
+        key = wind.exposure_key
+        if key not in self.fields:
+            log.info("wind exposure Sx from %g deg (dmax %g m)", wind.from_deg, wind.dmax_m)
+            self.fields[key] = fsnow.wind_exposure(self.dem, self.sizes, *key)
+        return self.fields[key]
+
+
+def _scenario_layers(
+    name: str,
+    inp: ScenarioInput,
+    dem: xr.DataArray,
+    terrain: xr.Dataset,
+    sizes: CellSizes,
+    winds: _WindCache,
+    density: float,
+    tau_star: float | xr.DataArray,
+    params: ConnectivityParams,
+) -> xr.Dataset:
+    depth_in = _depth_on_grid(inp.depth, dem, name)
+    # Only cells with a slope are mapped (not the 3×3 rim around nodata): wind moves snow
+    # among those cells, so the volume is conserved over exactly what is mapped.
+    depth_in = depth_in.where(np.isfinite(terrain["slope"]))
+    depth = depth_in
+    sx = None
+    if inp.wind is not None:
+        sx = winds.get(inp.wind)
+        w = inp.wind
+        depth = fsnow.wind_loaded_depth(
+            depth_in, sx, sizes, w.strength, w.max_factor, w.max_depth_m
+        )
+    rho = inp.density_kg_m3 if inp.density_kg_m3 is not None else density
+    tau = inp.tau_star_pa if inp.tau_star_pa is not None else tau_star
+    ds = scenario_dataset(terrain["slope"], depth, rho, tau, params, sizes)
+    if winds.fields:  # some scenario has wind: every scenario gets both layers
+        ds["snow_depth_input"] = ds["snow_depth"].copy(
+            data=np.where(np.isfinite(ds["snow_depth"]), depth_in.values, np.nan)
+        )
+        ds["snow_depth_input"].attrs = dict(fsnow_attrs("snow_depth_input"))
+        sx_values = sx.values if sx is not None else np.full(dem.shape, np.nan, np.float32)
+        ds["wind_exposure_sx"] = (
+            ("y", "x"),
+            sx_values.astype(np.float32),
+            fsnow_attrs("wind_exposure_sx"),
+        )
+    return ds
+
+
+def fsnow_attrs(name: str) -> dict[str, Any]:
+    """CF attributes of a snow layer."""
+    from hazardmap.fields.hazard import LAYER_ATTRS
+
+    return dict(LAYER_ATTRS[name])
+
+
+def _as_input(value: DepthInput | ScenarioInput) -> ScenarioInput:
+    return value if isinstance(value, ScenarioInput) else ScenarioInput(depth=value)
+
+
 def map_hazard(
     dem: xr.DataArray,
-    depths: Mapping[str, DepthInput],
+    depths: Mapping[str, DepthInput | ScenarioInput],
     *,
     density_kg_m3: float = 300.0,
-    tau_star_pa: float = 480.0,
+    tau_star_pa: float | xr.DataArray = 480.0,
     connectivity: ConnectivityParams | None = None,
     attrs: Mapping[str, Any] | None = None,
 ) -> xr.Dataset:
@@ -96,16 +165,16 @@ def map_hazard(
 
     Args:
         dem: elevation (m), (y, x), north-up, with a CRS (rioxarray) and nodata as NaN.
-        depths: scenario name → vertical snow depth h_∥ (m): a number or a (y, x) array on
-            the DEM grid.
-        density_kg_m3: slab density ρ (kg m⁻³).
-        tau_star_pa: critical weak-layer shear stress τ* (Pa).
+        depths: scenario name → vertical snow depth h_∥ (m) — a number, a (y, x) array on
+            the DEM grid, or a :class:`ScenarioInput` with its own ρ, τ* and wind.
+        density_kg_m3: default slab density ρ (kg m⁻³).
+        tau_star_pa: default critical weak-layer shear stress τ* (Pa), number or (y, x) array.
         connectivity: parameters of the remote-trigger connectivity pass.
         attrs: extra global attributes.
 
     Returns:
-        Dataset with terrain layers on (y, x), scenario layers on (scenario, y, x), a
-        ``spatial_ref`` grid-mapping coordinate and CF attributes.
+        Dataset with terrain layers on (y, x), scenario layers on (scenario, y, x), the
+        scenarios' parameters as auxiliary coordinates, a ``spatial_ref`` grid mapping.
     """
     if not depths:
         raise InputDataError("no scenarios: give at least one depth")
@@ -113,20 +182,21 @@ def map_hazard(
     crs = grid_crs(dem)
     sizes = cell_sizes(dem)
     terrain = terrain_dataset(dem, sizes)
+    inputs = {name: _as_input(v) for name, v in depths.items()}
+    winds = _WindCache(dem, sizes)
+    for inp in inputs.values():
+        if inp.wind is not None:
+            winds.get(inp.wind)
     per_scenario = [
-        scenario_dataset(
-            terrain["slope"],
-            _depth_on_grid(depth, dem, name),
-            density_kg_m3,
-            tau_star_pa,
-            params,
-            sizes,
+        _scenario_layers(name, inp, dem, terrain, sizes, winds, density_kg_m3, tau_star_pa, params)
+        for name, inp in tqdm(
+            inputs.items(), desc="scenarios", unit="scenario", disable=None, leave=False
         )
-        for name, depth in depths.items()
     ]
     scen = xr.concat(per_scenario, dim="scenario", combine_attrs="override")
-    scen = scen.assign_coords(scenario=("scenario", np.array(list(depths), dtype=object)))
+    scen = scen.assign_coords(scenario=("scenario", np.array(list(inputs), dtype=object)))
     scen["scenario"].attrs = {"long_name": "snow-depth scenario name"}
+    scen = scen.assign_coords(_scenario_coords(scen, inputs, density_kg_m3, tau_star_pa))
     ds = xr.merge(
         [terrain.drop_vars("spatial_ref", errors="ignore"), scen], combine_attrs="override"
     )
@@ -136,13 +206,90 @@ def map_hazard(
         "institution": "hazardmap",
         "source": f"hazardmap {__version__}",
         "references": "Louchet, Modeling a fluid to solid phase transition in snow weak-layers; "
-        "Horn (1981) slope",
-        "density_kg_m3": float(density_kg_m3),
-        "tau_star_pa": float(tau_star_pa),
-        "cell_area_m2_min": float(sizes.area_m2.min()),
+        "Horn (1981) slope; Winstral et al. (2002) wind exposure",
+        "history": f"created by hazardmap {__version__}",
+        "sigma_star": kwl.sigma_star().sigma_star,
+        "nc_star": kwl.sigma_star().nc_star,
         **dict(attrs or {}),
     }
     return _georeference(ds, dem, crs)
+
+
+def _scenario_coords(
+    scen: xr.Dataset,
+    inputs: Mapping[str, ScenarioInput],
+    density: float,
+    tau_star: float | xr.DataArray,
+) -> dict[str, Any]:
+    """Auxiliary coordinates on ``scenario``: each scenario's resolved parameters."""
+
+    def stat(fn: Any, name: str) -> list[float]:
+        return [
+            float(fn(scen[name].isel(scenario=i).values)) for i in range(scen.sizes["scenario"])
+        ]
+
+    def tau_value(inp: ScenarioInput) -> float:
+        t = inp.tau_star_pa if inp.tau_star_pa is not None else tau_star
+        return float(np.nanmean(t.values)) if isinstance(t, xr.DataArray) else float(t)
+
+    wind = [i.wind for i in inputs.values()]
+    has_depth = bool(np.isfinite(scen["snow_depth"].values).any())
+    coords: dict[str, tuple[str, Any, dict[str, str]]] = {
+        "depth_source": (
+            "scenario",
+            np.array(
+                [
+                    str(i.description.get("depth_source", _describe_depth(i.depth)))
+                    for i in inputs.values()
+                ],
+                dtype=object,
+            ),
+            {"long_name": "source of the scenario's vertical snow depth"},
+        ),
+        "density_kg_m3": (
+            "scenario",
+            np.array(
+                [
+                    i.density_kg_m3 if i.density_kg_m3 is not None else density
+                    for i in inputs.values()
+                ]
+            ),
+            {"units": "kg m-3", "long_name": "slab density"},
+        ),
+        "tau_star_pa": (
+            "scenario",
+            np.array([tau_value(i) for i in inputs.values()]),
+            {"units": "Pa", "long_name": "critical shear stress (mean if a raster)"},
+        ),
+        "wind_from_deg": (
+            "scenario",
+            np.array([w.from_deg if w else np.nan for w in wind]),
+            {"units": "degree", "long_name": "wind direction (from), NaN: no wind"},
+        ),
+        "wind_strength": (
+            "scenario",
+            np.array([w.strength if w else np.nan for w in wind]),
+            {"units": "1", "long_name": "wind scour strength, NaN: no wind"},
+        ),
+    }
+    if has_depth:
+        coords["depth_mean_m"] = (
+            "scenario",
+            np.array(stat(np.nanmean, "snow_depth")),
+            {"units": "m", "long_name": "mean vertical snow depth"},
+        )
+        coords["depth_max_m"] = (
+            "scenario",
+            np.array(stat(np.nanmax, "snow_depth")),
+            {"units": "m", "long_name": "maximum vertical snow depth"},
+        )
+    return coords
+
+
+def _describe_depth(depth: DepthInput) -> str:
+    if isinstance(depth, xr.DataArray):
+        return str(depth.attrs.get("source", "array"))
+    return f"uniform {depth} m"
 
 
 def _georeference(ds: xr.Dataset, dem: xr.DataArray, crs: Any) -> xr.Dataset:
@@ -154,6 +301,107 @@ def _georeference(ds: xr.Dataset, dem: xr.DataArray, crs: Any) -> xr.Dataset:
     return ds
 
 
+def load_dem(wf: Workflow) -> xr.DataArray:
+    """The workflow's DEM: a raster file or a synthetic terrain."""
+    d = wf.dem
+    if d.synthetic is not None:
+        return synthetic_dem(d.synthetic, d.size, d.cell_size_m, d.slope_deg, d.aspect_deg)  # type: ignore[arg-type]
+    if d.path is None:  # pragma: no cover - the workflow parser guarantees path or synthetic
+        raise InputDataError("[dem] has neither path nor synthetic")
+    return read_dem(d.path, crs=d.crs, band=d.band)
+
+
+def scenario_depth(spec: DepthSpec, dem: xr.DataArray, name: str) -> DepthInput:
+    """Resolve a scenario's depth source to a number or an array on the DEM grid (m)."""
+    if spec.kind == "uniform":
+        return float(spec.depth_m or 0.0)
+    if spec.kind == "raster" and spec.raster is not None:
+        d = read_depth_raster(spec.raster, dem)
+        return d if spec.scale == 1.0 else d * np.float32(spec.scale)
+    if spec.kind == "increment":
+        base = (
+            read_depth_raster(spec.base_raster, dem)
+            if spec.base_raster
+            else _depth_on_grid(float(spec.base_depth_m or 0.0), dem, name)
+        )
+        new = (
+            read_depth_raster(spec.new_snow_raster, dem)
+            if spec.new_snow_raster
+            else float(spec.new_snow_m or 0.0)
+        )
+        total = base + new
+        total.attrs = {"source": spec.describe()}
+        return total
+    values = fsnow.elevation_gradient_depth(
+        dem.values,
+        float(spec.depth_m or 0.0),
+        float(spec.reference_elevation_m or 0.0),
+        float(spec.gradient_m_per_100m or 0.0),
+        spec.max_depth_m,
+    )
+    return depth_array(np.where(np.isfinite(dem.values), values, np.nan), dem, spec.describe())
+
+
+def critical_stress_field(spec: WeakLayerSpec, dem: xr.DataArray) -> float | xr.DataArray:
+    """τ* (Pa) of a weak-layer spec: a number, or a raster with a temperature lapse rate."""
+    tau_ref = (
+        spec.tau_star_pa
+        if spec.kinetics is None
+        else float(
+            kwl.critical_stress(spec.kinetics.eta0_pa_s, spec.kinetics.a, spec.kinetics.b_per_s2)
+        )
+    )
+    t = spec.temperature
+    if t is None:
+        return tau_ref
+    if t.t_k is not None:
+        return float(kwl.critical_stress_at_temperature(tau_ref, t.q_ev, t.t_ref_k, t.t_k))
+    temp = temperature_field(
+        dem.values,
+        float(t.t_at_elevation_k or 0.0),
+        float(t.reference_elevation_m or 0.0),
+        float(t.lapse_k_per_m or 0.0),
+    )
+    if np.nanmin(temp) <= 0:
+        raise InputDataError(
+            f"the temperature lapse rate gives T <= 0 K somewhere (min {np.nanmin(temp):.1f} K); "
+            "check t_at_elevation_k, reference_elevation_m and lapse_k_per_m"
+        )
+    tau = kwl.critical_stress_at_temperature(tau_ref, t.q_ev, t.t_ref_k, temp)
+    return dem.copy(data=np.asarray(tau, np.float32))
+
+
+def scenario_inputs(wf: Workflow, dem: xr.DataArray) -> dict[str, ScenarioInput]:
+    """Every scenario's inputs, read and checked before any mapping starts."""
+    out: dict[str, ScenarioInput] = {}
+    for s in wf.scenarios:
+        out[s.name] = ScenarioInput(
+            depth=scenario_depth(s.depth, dem, s.name),
+            density_kg_m3=s.density_kg_m3,
+            tau_star_pa=critical_stress_field(s.weak_layer, dem),
+            wind=s.wind,
+            description={"depth_source": s.depth.describe()},
+        )
+    return out
+
+
+def map_workflow(wf: Workflow) -> xr.Dataset:
+    """Read a workflow's inputs and map every scenario (no files written)."""
+    dem = load_dem(wf)
+    inputs = scenario_inputs(wf, dem)
+    attrs: dict[str, Any] = {"workflow": json.dumps(resolved_workflow(wf), default=str)}
+    if wf.dem.attribution:
+        attrs["data_attribution"] = wf.dem.attribution
+    return map_hazard(
+        dem,
+        inputs,
+        density_kg_m3=wf.density_kg_m3,
+        tau_star_pa=wf.tau_star_pa,
+        connectivity=wf.connectivity,
+        attrs=attrs,
+    )
+
+
 @dataclass(frozen=True)
 class RunResult:
     """What :func:`run_workflow` produced."""
@@ -163,132 +411,12 @@ class RunResult:
     seconds: float
 
 
-def load_dem(wf: Workflow) -> xr.DataArray:
-    """The workflow's DEM: a raster file or a synthetic terrain."""
-    d = wf.dem
-    if d.synthetic is not None:
-        return synthetic_dem(d.synthetic, d.size, d.cell_size_m, d.slope_deg, d.aspect_deg)  # type: ignore[arg-type]
-    assert d.path is not None  # guaranteed by the workflow parser
-    return read_dem(d.path, crs=d.crs, band=d.band)
-
-
-def load_depths(wf: Workflow, dem: xr.DataArray) -> dict[str, DepthInput]:
-    """Every scenario's depth, read and checked before any mapping starts."""
-    depths: dict[str, DepthInput] = {}
-    for s in wf.scenarios:
-        if s.depth_raster is not None:
-            depths[s.name] = read_depth_raster(s.depth_raster, dem)
-        else:
-            assert s.depth_m is not None  # guaranteed by the workflow parser
-            depths[s.name] = s.depth_m
-    return depths
-
-
-def summarise(ds: xr.Dataset, wf: Workflow, seconds: float) -> dict[str, Any]:
-    """summary.json content: per scenario cell counts and areas per class, parameters."""
-    sizes = cell_sizes(ds)
-    scenarios: dict[str, Any] = {}
-    for s in wf.scenarios:
-        hz = np.asarray(ds["hazard_class"].sel(scenario=s.name).values)
-        depth = np.asarray(ds["snow_depth"].sel(scenario=s.name).values)
-        scenarios[s.name] = {
-            "depth_source": str(s.depth_raster) if s.depth_raster else f"uniform {s.depth_m} m",
-            "depth_mean_m": float(np.nanmean(depth)) if np.isfinite(depth).any() else None,
-            "density_kg_m3": wf.density_kg_m3,
-            "tau_star_pa": wf.tau_star_pa,
-            "cells": class_counts(hz),
-            "area_m2": class_areas_m2(hz, sizes),
-        }
-    return {
-        "hazardmap_version": __version__,
-        "workflow": str(wf.source) if wf.source else None,
-        "dem": {
-            "crs": grid_crs(ds).to_string(),
-            "shape": [int(ds.sizes["y"]), int(ds.sizes["x"])],
-            "valid_cells": int(np.isfinite(ds["elevation"].values).sum()),
-            "cell_size_m": [float(sizes.dx_m.mean()), float(sizes.dy_m.mean())],
-        },
-        "connectivity": vars(wf.connectivity),
-        "scenarios": scenarios,
-        "attribution": ds.attrs.get("data_attribution"),
-        "seconds": round(seconds, 3),
-    }
-
-
-def write_outputs(ds: xr.Dataset, wf: Workflow, stage: Path, summary: dict[str, Any]) -> None:
-    """Write every requested format into the staging directory."""
-    formats = set(wf.output.formats)
-    if "netcdf" in formats:
-        writers.write_netcdf(ds, stage / "hazard.nc")
-    tags = {"hazardmap_version": __version__}
-    if ds.attrs.get("data_attribution"):
-        tags["data_attribution"] = str(ds.attrs["data_attribution"])
-    if "geotiff" in formats:
-        (stage / "terrain").mkdir()
-        for name in writers.geotiff_layers(ds, TERRAIN_LAYERS):
-            writers.write_geotiff(ds[name], stage / "terrain" / f"{name}.tif", tags)
-    sizes = cell_sizes(ds)
-    shade = ft.hillshade(ds["elevation"], sizes) if "png" in formats else None
-    for scen in wf.scenarios:
-        sdir = stage / scen.name
-        sdir.mkdir(exist_ok=True)
-        one = ds.sel(scenario=scen.name)
-        if "geotiff" in formats:
-            for layer in writers.geotiff_layers(ds, SCENARIO_LAYERS):
-                writers.write_geotiff(one[layer], sdir / f"{layer}.tif", tags)
-        if shade is not None:
-            b = ds.rio.bounds()
-            quicklook(
-                shade,
-                np.asarray(one["hazard_class"].values),
-                (b[0], b[2], b[1], b[3]),
-                float(sizes.dx_m.mean() * ds.sizes["x"]),
-                f"{scen.name}: hazard classes",
-                sdir / "quicklook.png",
-            )
-    writers.write_json(summary, stage / "summary.json")
-
-
 def run_workflow(wf: Workflow, out: Path | None = None, overwrite: bool | None = None) -> RunResult:
     """Run a workflow: check inputs, map every scenario, write outputs atomically."""
     start = time.perf_counter()
     out_dir = Path(out) if out is not None else wf.output.dir
     overwrite = wf.output.overwrite if overwrite is None else overwrite
     check_target(out_dir, overwrite)
-    dem = load_dem(wf)
-    depths = load_depths(wf, dem)
-    attrs: dict[str, Any] = {"workflow": _workflow_text(wf)}
-    attribution = wf.dem.attribution
-    if attribution:
-        attrs["data_attribution"] = attribution
-    ds = map_hazard(
-        dem,
-        depths,
-        density_kg_m3=wf.density_kg_m3,
-        tau_star_pa=wf.tau_star_pa,
-        connectivity=wf.connectivity,
-        attrs=attrs,
-    )
-    with staged_directory(out_dir, overwrite) as stage:
-        summary = summarise(ds, wf, time.perf_counter() - start)
-        write_outputs(ds, wf, stage, summary)
-    seconds = time.perf_counter() - start
-    return RunResult(out_dir, summary, seconds)
-
-
-def _workflow_text(wf: Workflow) -> str:
-    """The full resolved workflow as JSON text (recorded in every output)."""
-    import json
-
-    resolved = {
-        "dem": {k: str(v) if isinstance(v, Path) else v for k, v in vars(wf.dem).items()},
-        "slab": {"density_kg_m3": wf.density_kg_m3},
-        "weak_layer": {"tau_star_pa": wf.tau_star_pa},
-        "connectivity": vars(wf.connectivity),
-        "scenario": [
-            {k: str(v) if isinstance(v, Path) else v for k, v in vars(s).items()}
-            for s in wf.scenarios
-        ],
-        "output": {"formats": list(wf.output.formats)},
-    }
-    return json.dumps(resolved, default=str)
+    ds = map_workflow(wf)
+    summary = write_run(ds, wf, out_dir, overwrite, start)
+    return RunResult(out_dir, summary, time.perf_counter() - start)

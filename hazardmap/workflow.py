@@ -12,7 +12,7 @@ import difflib
 import re
 import tomllib
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal, cast, get_args
 
@@ -38,15 +38,107 @@ class DemConfig:
     crs: str | None = None
     band: int | None = None
     attribution: str | None = None
+    allow_any_elevation: bool = False
+
+
+@dataclass(frozen=True)
+class Kinetics:
+    """``[weak_layer.kinetics]``: η0 (Pa s), A (dimensionless), B at T_ref (s⁻²), eq. 11."""
+
+    eta0_pa_s: float
+    a: float
+    b_per_s2: float
+
+
+@dataclass(frozen=True)
+class TemperatureSpec:
+    """``[weak_layer.temperature]``: eq. 5 shift of τ* from T_ref to T (uniform or lapse rate)."""
+
+    q_ev: float
+    t_ref_k: float
+    t_k: float | None = None
+    t_at_elevation_k: float | None = None
+    reference_elevation_m: float | None = None
+    lapse_k_per_m: float | None = None
+
+
+@dataclass(frozen=True)
+class WeakLayerSpec:
+    """``[weak_layer]``: τ* given directly, or from the kinetic model, optionally at T."""
+
+    tau_star_pa: float = 480.0
+    kinetics: Kinetics | None = None
+    temperature: TemperatureSpec | None = None
+
+
+@dataclass(frozen=True)
+class WindSpec:
+    """``[scenario.wind]``: wind loading (direction the wind comes FROM, clockwise from N)."""
+
+    from_deg: float
+    dmax_m: float = 100.0
+    sector_deg: float = 30.0
+    step_deg: float = 5.0
+    strength: float = 1.0
+    max_factor: float | None = None
+    max_depth_m: float | None = None
+
+    @property
+    def exposure_key(self) -> tuple[float, float, float, float]:
+        """Settings that determine Sx: scenarios sharing them share one Sx field."""
+        return (self.from_deg, self.dmax_m, self.sector_deg, self.step_deg)
+
+
+DepthKind = Literal["uniform", "raster", "increment", "gradient"]
+
+
+@dataclass(frozen=True)
+class DepthSpec:
+    """Where a scenario's vertical depth comes from (all depths in m)."""
+
+    kind: DepthKind
+    depth_m: float | None = None
+    raster: Path | None = None
+    scale: float = 1.0
+    base_depth_m: float | None = None
+    base_raster: Path | None = None
+    new_snow_m: float | None = None
+    new_snow_raster: Path | None = None
+    reference_elevation_m: float | None = None
+    gradient_m_per_100m: float | None = None
+    max_depth_m: float | None = None
+
+    def describe(self) -> str:
+        """A one-line description of the depth source."""
+        if self.kind == "uniform":
+            return f"uniform {self.depth_m} m"
+        if self.kind == "raster":
+            return f"raster {self.raster}" + (f" x {self.scale}" if self.scale != 1.0 else "")
+        if self.kind == "increment":
+            base = self.base_raster or f"{self.base_depth_m} m"
+            new = self.new_snow_raster or f"{self.new_snow_m} m"
+            return f"base {base} + new snow {new}"
+        return (
+            f"{self.depth_m} m at {self.reference_elevation_m} m "
+            f"{self.gradient_m_per_100m:+} m/100 m"
+            + (f", max {self.max_depth_m} m" if self.max_depth_m is not None else "")
+        )
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """``[[scenario]]``: a named vertical snow depth, uniform or from a raster."""
+    """``[[scenario]]``: a named vertical snow depth with its slab and weak-layer settings."""
 
     name: str
-    depth_m: float | None = None
-    depth_raster: Path | None = None
+    depth: DepthSpec
+    density_kg_m3: float = 300.0
+    weak_layer: WeakLayerSpec = field(default_factory=WeakLayerSpec)
+    wind: WindSpec | None = None
+
+    @property
+    def depth_m(self) -> float | None:
+        """The uniform depth (m) of a uniform scenario, else None."""
+        return self.depth.depth_m if self.depth.kind == "uniform" else None
 
 
 @dataclass(frozen=True)
@@ -66,10 +158,17 @@ class Workflow:
     scenarios: tuple[Scenario, ...]
     output: OutputConfig
     density_kg_m3: float = 300.0
-    tau_star_pa: float = 480.0
+    weak_layer: WeakLayerSpec = field(default_factory=WeakLayerSpec)
     connectivity: ConnectivityParams = field(default_factory=ConnectivityParams)
+    compare_pairs: tuple[tuple[str, str], ...] = ()
+    uncertainty: Mapping[str, float] = field(default_factory=dict)
     source: Path | None = None
     raw: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def tau_star_pa(self) -> float:
+        """The workflow-level τ* given directly (Pa)."""
+        return self.weak_layer.tau_star_pa
 
 
 Check = Callable[[Any], bool]
@@ -96,10 +195,33 @@ class Key:
     expect: str = ""
 
 
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _finite(v: Any) -> bool:
+    return _is_number(v) and v == v and abs(v) != float("inf")
+
+
 NUM = (int, float)
+PATH = Key((str,), lambda v: bool(v.strip()) and "\x00" not in v, "a file path")
+WEAK_LAYER = {
+    "tau_star_pa": Key(NUM, _positive, "a critical stress > 0 Pa"),
+    "kinetics": Key((dict,), None, "a table"),
+    "temperature": Key((dict,), None, "a table"),
+}
+WIND = {
+    "from_deg": Key(NUM, lambda v: 0 <= v <= 360, "a direction in [0, 360] degrees (from)"),
+    "dmax_m": Key(NUM, _positive, "a distance > 0 m"),
+    "sector_deg": Key(NUM, lambda v: 0 <= v < 360, "a sector width in [0, 360) degrees"),
+    "step_deg": Key(NUM, _positive, "a step > 0 degrees"),
+    "strength": Key(NUM, _non_negative, "a strength >= 0 (dimensionless)"),
+    "max_factor": Key(NUM, lambda v: v >= 1, "a factor >= 1"),
+    "max_depth_m": Key(NUM, _positive, "a depth > 0 m"),
+}
 SCHEMA: dict[str, dict[str, Key]] = {
     "dem": {
-        "path": Key((str,), None, "a raster file path"),
+        "path": PATH,
         "synthetic": Key((str,), lambda v: v in KINDS, f"one of {', '.join(KINDS)}"),
         "size": Key((int, list), None, "an integer or [rows, cols]"),
         "cell_size_m": Key(NUM, _positive, "a cell size > 0 m"),
@@ -108,9 +230,23 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "crs": Key((str,), None, "a CRS string such as 'EPSG:31287'"),
         "band": Key((int,), _positive, "a 1-based band number"),
         "attribution": Key((str,), None, "a data attribution / licence text"),
+        "allow_any_elevation": Key((bool,), None, "true or false"),
     },
     "slab": {"density_kg_m3": Key(NUM, _positive, "a density > 0 kg/m3")},
-    "weak_layer": {"tau_star_pa": Key(NUM, _positive, "a critical stress > 0 Pa")},
+    "weak_layer": WEAK_LAYER,
+    "kinetics": {
+        "eta0_pa_s": Key(NUM, _positive, "a viscosity > 0 Pa s"),
+        "a": Key(NUM, _positive, "a constant A > 0 (dimensionless)"),
+        "b_per_s2": Key(NUM, _positive, "a rate B > 0 s^-2"),
+    },
+    "temperature": {
+        "q_ev": Key(NUM, _non_negative, "an activation energy >= 0 eV"),
+        "t_ref_k": Key(NUM, _positive, "a temperature > 0 K"),
+        "t_k": Key(NUM, _positive, "a temperature > 0 K"),
+        "t_at_elevation_k": Key(NUM, _positive, "a temperature > 0 K"),
+        "reference_elevation_m": Key(NUM, _finite, "an elevation in m"),
+        "lapse_k_per_m": Key(NUM, lambda v: abs(v) < 0.1, "a lapse rate in K/m, e.g. -0.0065"),
+    },
     "connectivity": {
         "min_depth_m": Key(NUM, _non_negative, "a depth >= 0 m"),
         "flat_slope_max_deg": Key(NUM, _angle, "a slope in [0, 90) degrees"),
@@ -121,10 +257,44 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "scenario": {
         "name": Key((str,), lambda v: bool(SCENARIO_NAME.match(v)), "letters, digits, _ . -"),
         "depth_m": Key(NUM, _non_negative, "a vertical depth >= 0 m"),
-        "depth_raster": Key((str,), None, "a raster file path"),
+        "depth_raster": PATH,
+        "depth_scale": Key(NUM, _non_negative, "a factor >= 0"),
+        "base_depth_m": Key(NUM, _non_negative, "a vertical depth >= 0 m"),
+        "base_raster": PATH,
+        "new_snow_m": Key(NUM, _non_negative, "a new-snow depth >= 0 m"),
+        "new_snow_raster": PATH,
+        "reference_elevation_m": Key(NUM, _finite, "an elevation in m"),
+        "gradient_m_per_100m": Key(NUM, _finite, "a gradient in m per 100 m"),
+        "max_depth_m": Key(NUM, _positive, "a depth > 0 m"),
+        "density_kg_m3": Key(NUM, _positive, "a density > 0 kg/m3"),
+        "tau_star_pa": Key(NUM, _positive, "a critical stress > 0 Pa"),
+        "weak_layer": Key((dict,), None, "a table"),
+        "wind": Key((dict,), None, "a table"),
+    },
+    "wind": WIND,
+    "sweep": {
+        "depth_m": Key(
+            (list,),
+            lambda v: bool(v) and all(_is_number(d) and d >= 0 for d in v),
+            "a non-empty list of depths >= 0 m",
+        ),
+        "prefix": Key((str,), lambda v: bool(SCENARIO_NAME.match(v + "0")), "a name prefix"),
+        "wind": Key((dict,), None, "a table"),
+    },
+    "compare": {
+        "base": Key((str,), None, "a scenario name"),
+        "pairs": Key(
+            (list,),
+            lambda v: all(isinstance(p, list) and len(p) == 2 for p in v),
+            "a list of [base, other] scenario-name pairs",
+        ),
+    },
+    "uncertainty": {
+        "density_sd_kg_m3": Key(NUM, _non_negative, "a standard deviation >= 0 kg/m3"),
+        "tau_star_log_sd": Key(NUM, _non_negative, "a log-space standard deviation >= 0"),
     },
     "output": {
-        "dir": Key((str,), None, "a directory path"),
+        "dir": PATH,
         "formats": Key((list,), lambda v: all(f in FORMATS for f in v), f"a list from {FORMATS}"),
         "overwrite": Key((bool,), None, "true or false"),
     },
@@ -132,7 +302,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
 
 
 def _unknown(key: str, allowed: Mapping[str, Any], where: str, source: str) -> WorkflowError:
-    hint = difflib.get_close_matches(key, list(allowed), n=1)
+    hint = difflib.get_close_matches(str(key), [str(k) for k in allowed], n=1)
     did = f" (did you mean {hint[0]!r}?)" if hint else ""
     return WorkflowError(
         f"{source}: unknown key {key!r} in {where}{did}; allowed keys: {', '.join(allowed)}"
@@ -152,7 +322,11 @@ def _section(table: Any, name: str, source: str, where: str | None = None) -> di
         bad_type = not isinstance(value, spec.types) or (
             isinstance(value, bool) and bool not in spec.types
         )
-        if bad_type or (spec.check is not None and not spec.check(value)):
+        try:
+            bad_value = not bad_type and spec.check is not None and not spec.check(value)
+        except TypeError:  # e.g. a list check meeting a list of tables
+            bad_value = True
+        if bad_type or bad_value:
             raise WorkflowError(f"{source}: {where} {key} = {value!r}; expected {spec.expect}")
     return dict(table)
 
@@ -164,12 +338,12 @@ def _resolve(base: Path, value: str | None) -> Path | None:
 def _size(value: Any, source: str) -> tuple[int, int]:
     if isinstance(value, int):
         value = [value, value]
-    if len(value) != 2 or not all(isinstance(v, int) and v >= 3 for v in value):
+    if len(value) != 2 or not all(isinstance(v, int) and 3 <= v <= 100_000 for v in value):
         raise WorkflowError(f"{source}: [dem] size = {value!r}; expected n or [rows, cols], >= 3")
     return int(value[0]), int(value[1])
 
 
-def _dem(table: dict[str, Any], base: Path, source: str) -> DemConfig:
+def _dem(table: Any, base: Path, source: str) -> DemConfig:
     d = _section(table, "dem", source)
     if ("path" in d) == ("synthetic" in d):
         raise WorkflowError(
@@ -185,32 +359,187 @@ def _dem(table: dict[str, Any], base: Path, source: str) -> DemConfig:
         crs=d.get("crs"),
         band=d.get("band"),
         attribution=d.get("attribution"),
+        allow_any_elevation=bool(d.get("allow_any_elevation", False)),
     )
 
 
-def _scenarios(items: Any, base: Path, source: str) -> tuple[Scenario, ...]:
-    if not isinstance(items, list) or not items:
-        raise WorkflowError(f"{source}: give at least one [[scenario]] with a name and a depth")
-    out: list[Scenario] = []
-    for i, item in enumerate(items, start=1):
-        s = _section(item, "scenario", source, f"[[scenario]] #{i}")
-        if "name" not in s:
-            raise WorkflowError(f"{source}: [[scenario]] #{i} has no name")
-        if ("depth_m" in s) == ("depth_raster" in s):
+def _weak_layer(table: Any, source: str, where: str, default: WeakLayerSpec) -> WeakLayerSpec:
+    w = _section(table, "weak_layer", source, where)
+    kinetics = default.kinetics
+    if "kinetics" in w:
+        k = _section(w["kinetics"], "kinetics", source, f"{where}.kinetics")
+        missing = [key for key in SCHEMA["kinetics"] if key not in k]
+        if missing:
+            raise WorkflowError(f"{source}: {where}.kinetics needs {', '.join(missing)}")
+        kinetics = Kinetics(float(k["eta0_pa_s"]), float(k["a"]), float(k["b_per_s2"]))
+    if "kinetics" in w and "tau_star_pa" in w:
+        raise WorkflowError(
+            f"{source}: {where} gives both tau_star_pa and kinetics; give one (τ* directly, or "
+            "from the model's kinetic constants)"
+        )
+    temperature = default.temperature
+    if "temperature" in w:
+        temperature = _temperature(w["temperature"], source, f"{where}.temperature")
+    tau = float(w["tau_star_pa"]) if "tau_star_pa" in w else default.tau_star_pa
+    if "tau_star_pa" in w:
+        kinetics = None
+    return WeakLayerSpec(tau, kinetics, temperature)
+
+
+def _temperature(table: Any, source: str, where: str) -> TemperatureSpec:
+    t = _section(table, "temperature", source, where)
+    lapse_keys = ("t_at_elevation_k", "reference_elevation_m", "lapse_k_per_m")
+    has_lapse = [k in t for k in lapse_keys]
+    if "q_ev" not in t or "t_ref_k" not in t:
+        raise WorkflowError(f"{source}: {where} needs q_ev and t_ref_k")
+    if ("t_k" in t) == any(has_lapse) or (any(has_lapse) and not all(has_lapse)):
+        raise WorkflowError(
+            f"{source}: {where} needs either t_k (uniform) or all of {', '.join(lapse_keys)}"
+        )
+    return TemperatureSpec(**{k: float(v) for k, v in t.items()})
+
+
+def _wind(table: Any, source: str, where: str) -> WindSpec:
+    w = _section(table, "wind", source, where)
+    if "from_deg" not in w:
+        raise WorkflowError(f"{source}: {where} needs from_deg (where the wind comes from)")
+    return WindSpec(**{k: float(v) for k, v in w.items()})
+
+
+DEPTH_KEYS = {
+    "uniform": ("depth_m",),
+    "raster": ("depth_raster", "depth_scale"),
+    "increment": ("base_depth_m", "base_raster", "new_snow_m", "new_snow_raster"),
+    "gradient": ("depth_m", "reference_elevation_m", "gradient_m_per_100m", "max_depth_m"),
+}
+
+
+def _depth(s: dict[str, Any], base: Path, source: str, where: str) -> DepthSpec:
+    given = {k for k in s if any(k in keys for keys in DEPTH_KEYS.values())}
+    if "depth_raster" in given:
+        kind: DepthKind = "raster"
+    elif given & {"base_depth_m", "base_raster", "new_snow_m", "new_snow_raster"}:
+        kind = "increment"
+        if ("base_depth_m" in s) == ("base_raster" in s) or (
+            ("new_snow_m" in s) == ("new_snow_raster" in s)
+        ):
             raise WorkflowError(
-                f"{source}: scenario {s['name']!r} needs exactly one of depth_m or depth_raster"
+                f"{source}: {where} needs one of base_depth_m/base_raster and one of "
+                "new_snow_m/new_snow_raster"
             )
+    elif "gradient_m_per_100m" in given or "reference_elevation_m" in given:
+        kind = "gradient"
+        if not {"depth_m", "reference_elevation_m", "gradient_m_per_100m"} <= given:
+            raise WorkflowError(
+                f"{source}: {where} elevation-gradient depth needs depth_m, "
+                "reference_elevation_m and gradient_m_per_100m"
+            )
+    elif "depth_m" in given:
+        kind = "uniform"
+    else:
+        raise WorkflowError(
+            f"{source}: {where} has no depth: give depth_m, depth_raster, base_* + new_snow_*, "
+            "or depth_m + reference_elevation_m + gradient_m_per_100m"
+        )
+    extra = sorted(given - set(DEPTH_KEYS[kind]))
+    if extra:
+        raise WorkflowError(
+            f"{source}: {where} mixes depth sources: {', '.join(extra)} "
+            f"cannot go with a {kind} depth"
+        )
+    return DepthSpec(
+        kind=kind,
+        depth_m=_float(s.get("depth_m")),
+        raster=_resolve(base, s.get("depth_raster")),
+        scale=float(s.get("depth_scale", 1.0)),
+        base_depth_m=_float(s.get("base_depth_m")),
+        base_raster=_resolve(base, s.get("base_raster")),
+        new_snow_m=_float(s.get("new_snow_m")),
+        new_snow_raster=_resolve(base, s.get("new_snow_raster")),
+        reference_elevation_m=_float(s.get("reference_elevation_m")),
+        gradient_m_per_100m=_float(s.get("gradient_m_per_100m")),
+        max_depth_m=_float(s.get("max_depth_m")),
+    )
+
+
+def _float(v: Any) -> float | None:
+    return None if v is None else float(v)
+
+
+def _scenario(
+    s: dict[str, Any], base: Path, source: str, where: str, defaults: Workflow
+) -> Scenario:
+    weak = defaults.weak_layer
+    if "weak_layer" in s:
+        weak = _weak_layer(s["weak_layer"], source, f"{where}.weak_layer", weak)
+    if "tau_star_pa" in s:
+        weak = WeakLayerSpec(float(s["tau_star_pa"]), None, weak.temperature)
+    return Scenario(
+        name=s["name"],
+        depth=_depth(s, base, source, where),
+        density_kg_m3=float(s.get("density_kg_m3", defaults.density_kg_m3)),
+        weak_layer=weak,
+        wind=_wind(s["wind"], source, f"{where}.wind") if "wind" in s else None,
+    )
+
+
+def sweep_name(prefix: str, depth_m: float) -> str:
+    """Scenario name of a sweep depth: ``hs40`` for 0.40 m, ``hs12.5`` for 0.125 m."""
+    cm = round(depth_m * 100.0, 6)
+    return f"{prefix}{int(cm)}" if cm == int(cm) else f"{prefix}{cm:g}"
+
+
+def _scenarios(
+    data: Mapping[str, Any], base: Path, source: str, defaults: Workflow
+) -> tuple[Scenario, ...]:
+    items = data.get("scenario", [])
+    if not isinstance(items, list):
+        raise WorkflowError(f"{source}: scenarios are given as [[scenario]] tables")
+    tables: list[tuple[dict[str, Any], str]] = []
+    for i, item in enumerate(items, start=1):
+        where = f"[[scenario]] #{i}"
+        s = _section(item, "scenario", source, where)
+        if "name" not in s:
+            raise WorkflowError(f"{source}: {where} has no name")
+        tables.append((s, f"scenario {s['name']!r}"))
+    if "sweep" in data:
+        sw = _section(data["sweep"], "sweep", source)
+        if "depth_m" not in sw:
+            raise WorkflowError(f"{source}: [sweep] needs depth_m = [...]")
+        for d in sw["depth_m"]:
+            entry = {"name": sweep_name(sw.get("prefix", "hs"), float(d)), "depth_m": d}
+            if "wind" in sw:
+                entry["wind"] = sw["wind"]
+            tables.append((entry, f"[sweep] depth {d}"))
+    if not tables:
+        raise WorkflowError(f"{source}: give at least one [[scenario]] or a [sweep]")
+    out: list[Scenario] = []
+    for s, where in tables:
         if any(o.name == s["name"] for o in out):
             raise WorkflowError(f"{source}: scenario name {s['name']!r} is used twice")
-        depth = s.get("depth_m")
-        out.append(
-            Scenario(
-                name=s["name"],
-                depth_m=None if depth is None else float(depth),
-                depth_raster=_resolve(base, s.get("depth_raster")),
-            )
-        )
+        out.append(_scenario(s, base, source, where, defaults))
     return tuple(out)
+
+
+def _compare(data: Any, names: list[str], source: str) -> tuple[tuple[str, str], ...]:
+    c = _section(data if data is not None else {}, "compare", source)
+    if "pairs" in c and "base" in c:
+        raise WorkflowError(f"{source}: [compare] takes base or pairs, not both")
+    if "pairs" in c:
+        pairs = [(str(a), str(b)) for a, b in c["pairs"]]
+    else:
+        base_name = c.get("base", names[0])
+        pairs = [(base_name, n) for n in names if n != base_name]
+    for a, b in pairs:
+        for n in (a, b):
+            if n not in names:
+                raise WorkflowError(
+                    f"{source}: [compare] names scenario {n!r}, which does not exist; "
+                    f"scenarios: {', '.join(names)}"
+                )
+        if a == b:
+            raise WorkflowError(f"{source}: [compare] pair compares {a!r} with itself")
+    return tuple(pairs)
 
 
 def parse_workflow(
@@ -224,27 +553,30 @@ def parse_workflow(
         base: directory that relative paths are resolved against.
     """
     base = base or Path.cwd()
-    allowed = {**{k: None for k in SCHEMA if k != "scenario"}, "scenario": None}
+    allowed = [k for k in SCHEMA if k not in ("kinetics", "temperature", "wind")]
+    if not isinstance(data, Mapping):
+        raise WorkflowError(f"{source}: a workflow is a TOML document of tables")
     for key in data:
         if key not in allowed:
-            raise _unknown(key, allowed, "the top level", source)
+            raise _unknown(key, dict.fromkeys(allowed), "the top level", source)
     if "dem" not in data:
         raise WorkflowError(f"{source}: missing [dem] table (path = '...' or synthetic = '...')")
     slab = _section(data.get("slab", {}), "slab", source)
-    weak = _section(data.get("weak_layer", {}), "weak_layer", source)
+    weak = _weak_layer(data.get("weak_layer", {}), source, "[weak_layer]", WeakLayerSpec())
     conn = _section(data.get("connectivity", {}), "connectivity", source)
     out = _section(data.get("output", {}), "output", source)
+    unc = _section(data.get("uncertainty", {}), "uncertainty", source)
     max_prop = conn.get("max_propagation_m")
-    return Workflow(
+    defaults = Workflow(
         dem=_dem(data["dem"], base, source),
-        scenarios=_scenarios(data.get("scenario"), base, source),
+        scenarios=(),
         output=OutputConfig(
             dir=cast(Path, _resolve(base, out.get("dir", "out"))),
             formats=tuple(dict.fromkeys(out.get("formats", FORMATS))),
             overwrite=bool(out.get("overwrite", False)),
         ),
         density_kg_m3=float(slab.get("density_kg_m3", 300.0)),
-        tau_star_pa=float(weak.get("tau_star_pa", 480.0)),
+        weak_layer=weak,
         connectivity=ConnectivityParams(
             min_depth_m=float(conn.get("min_depth_m", 0.05)),
             flat_slope_max_deg=float(conn.get("flat_slope_max_deg", 20.0)),
@@ -252,9 +584,40 @@ def parse_workflow(
             max_propagation_m=None if max_prop is None else float(max_prop),
             trigger_distance=bool(conn.get("trigger_distance", False)),
         ),
+        uncertainty={k: float(v) for k, v in unc.items()},
         source=Path(source) if source != "<workflow>" else None,
         raw=dict(data),
     )
+    scenarios = _scenarios(data, base, source, defaults)
+    pairs = _compare(data.get("compare"), [s.name for s in scenarios], source)
+    return replace(defaults, scenarios=scenarios, compare_pairs=pairs)
+
+
+def _plain(obj: Any) -> Any:
+    """Plain JSON-able data of workflow dataclasses (paths as strings)."""
+    if hasattr(obj, "__dataclass_fields__"):
+        return {k: _plain(v) for k, v in vars(obj).items()}
+    if isinstance(obj, tuple | list):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    if isinstance(obj, Mapping):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    return obj
+
+
+def resolved_workflow(wf: Workflow) -> dict[str, Any]:
+    """The full resolved workflow as plain data (recorded in every output)."""
+    resolved: dict[str, Any] = _plain(wf)
+    resolved.pop("raw", None)
+    return resolved
+
+
+def scenario_parameters(s: Scenario) -> dict[str, Any]:
+    """A scenario's resolved parameters (plain data)."""
+    params: dict[str, Any] = _plain(s)
+    params["depth_source"] = s.depth.describe()
+    return params
 
 
 def load_workflow(path: Path | str) -> Workflow:

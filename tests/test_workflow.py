@@ -40,7 +40,7 @@ def test_workflow__paths_relative_to_file(write_workflow: Callable[[str], Path])
         ("[sl4b]\n", "unknown key 'sl4b' in the top level \\(did you mean 'slab'"),
         ("[[scenario]]\nname = 'a'\ndepth_m = 0.2\n", "used twice"),
         ("[[scenario]]\nname = '../evil'\ndepth_m = 0.2\n", "letters, digits"),
-        ("[[scenario]]\nname = 'b'\n", "exactly one of depth_m or depth_raster"),
+        ("[[scenario]]\nname = 'b'\n", "has no depth"),
         ("[[scenario]]\nname = 'b'\ndepth_m = '0.4'\n", "expected a vertical depth"),
     ],
 )

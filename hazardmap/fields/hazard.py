@@ -14,6 +14,8 @@ import numpy.typing as npt
 import xarray as xr
 
 from hazardmap.fields.grid import CellSizes
+from hazardmap.fields.snow import SX_ATTRS
+from hazardmap.fields.weak_layer import MODEL_LAYER_ATTRS, model_layers
 from hazardmap.kernels import classification as kc
 from hazardmap.kernels import connectivity as kconn
 from hazardmap.kernels import stress as ks
@@ -64,6 +66,13 @@ LAYER_ATTRS: dict[str, dict[str, Any]] = {
         ),
     },
 }
+
+LAYER_ATTRS.update(MODEL_LAYER_ATTRS)
+LAYER_ATTRS["snow_depth_input"] = {
+    "units": "m",
+    "long_name": "vertical snow depth before wind redistribution",
+}
+LAYER_ATTRS["wind_exposure_sx"] = dict(SX_ATTRS)
 
 #: Categorical (uint8) layers; their nodata is :data:`FLAG_NODATA`.
 CATEGORICAL = ("triggerable", "remote_trigger", "hazard_class")
@@ -123,6 +132,7 @@ def scenario_arrays(
         "triggerable": _flag(trig, valid),
         "remote_trigger": _flag(remote, valid),
         "hazard_class": kc.hazard_class(valid, domain, trig, remote),
+        **model_layers(tau, tau_star_pa, slope_deg, density_kg_m3, valid),
     }
     if params.trigger_distance and distance is not None:
         layers["trigger_distance"] = distance

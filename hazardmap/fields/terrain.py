@@ -20,6 +20,9 @@ from hazardmap.kernels import terrain as kt
 
 GradientReducer = Callable[[npt.NDArray[np.floating], npt.NDArray[np.floating]], Any]
 
+#: Terrain layers of every run, computed once.
+TERRAIN_LAYERS = ("elevation", "slope", "aspect")
+
 SLOPE_ATTRS = {
     "units": "degree",
     "long_name": "slope angle (Horn 1981)",

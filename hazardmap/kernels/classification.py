@@ -58,3 +58,53 @@ def hazard_class(
     out[valid & remote] = HazardClass.REMOTE_TRIGGER
     out[valid & trig] = HazardClass.TRIGGERABLE
     return out
+
+
+class ChangeClass(IntEnum):
+    """Values of a change layer between a base scenario A and another scenario B (uint8)."""
+
+    UNCHANGED = 0  #: same triggerable / remote-trigger state
+    NEWLY_TRIGGERABLE = 1  #: triggerable in B, not in A
+    NO_LONGER_TRIGGERABLE = 2  #: triggerable in A, not in B
+    NEWLY_REMOTE_TRIGGER = 3  #: remote-trigger zone in B, not in A (and not triggerable in B)
+    NO_LONGER_REMOTE_TRIGGER = 4  #: remote-trigger zone in A, not in B (and not triggerable in B)
+    NODATA = 255
+
+
+CHANGE_MEANINGS = {
+    ChangeClass.UNCHANGED: "unchanged",
+    ChangeClass.NEWLY_TRIGGERABLE: "newly_triggerable",
+    ChangeClass.NO_LONGER_TRIGGERABLE: "no_longer_triggerable",
+    ChangeClass.NEWLY_REMOTE_TRIGGER: "newly_remote_trigger",
+    ChangeClass.NO_LONGER_REMOTE_TRIGGER: "no_longer_remote_trigger",
+}
+
+CHANGE_COLOURS: dict[int, tuple[int, int, int, int]] = {
+    ChangeClass.UNCHANGED: (255, 255, 255, 0),
+    ChangeClass.NEWLY_TRIGGERABLE: (200, 0, 0, 255),
+    ChangeClass.NO_LONGER_TRIGGERABLE: (0, 90, 200, 255),
+    ChangeClass.NEWLY_REMOTE_TRIGGER: (255, 150, 0, 255),
+    ChangeClass.NO_LONGER_REMOTE_TRIGGER: (120, 190, 255, 255),
+    ChangeClass.NODATA: (0, 0, 0, 0),
+}
+
+
+def change_class(
+    hazard_a: npt.NDArray[np.uint8], hazard_b: npt.NDArray[np.uint8]
+) -> npt.NDArray[np.uint8]:
+    """Change of triggering state from scenario A to scenario B (see :class:`ChangeClass`).
+
+    A change of the triggerable state takes precedence: a cell that was a remote-trigger zone
+    in A and is triggerable in B is "newly triggerable". 255 where either is nodata.
+    """
+    trig_a = hazard_a == HazardClass.TRIGGERABLE
+    trig_b = hazard_b == HazardClass.TRIGGERABLE
+    rem_a = hazard_a == HazardClass.REMOTE_TRIGGER
+    rem_b = hazard_b == HazardClass.REMOTE_TRIGGER
+    out = np.zeros(hazard_a.shape, dtype=np.uint8)
+    out[rem_a & ~rem_b & ~trig_b] = ChangeClass.NO_LONGER_REMOTE_TRIGGER
+    out[rem_b & ~rem_a & ~trig_a] = ChangeClass.NEWLY_REMOTE_TRIGGER
+    out[trig_a & ~trig_b] = ChangeClass.NO_LONGER_TRIGGERABLE
+    out[trig_b & ~trig_a] = ChangeClass.NEWLY_TRIGGERABLE
+    out[(hazard_a == HazardClass.NODATA) | (hazard_b == HazardClass.NODATA)] = ChangeClass.NODATA
+    return out

@@ -1,0 +1,84 @@
+"""Weak-layer model fields: τ* (optionally a raster from temperature) and the model layers.
+
+Wraps ``hazardmap.kernels.weak_layer`` and ``hazardmap.kernels.slab`` for whole grids:
+``critical_stress`` (τ*, Pa), ``critical_depth`` (m), ``sigma`` (Σ = Σ*(τ/τ*)², eq. 11),
+``repulsor_nc`` (N_R where τ > τ*) and ``trigger_sensitivity`` (N_R/N_p clipped to [0, 1]).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from hazardmap.kernels import slab as kslab
+from hazardmap.kernels import weak_layer as kwl
+
+MODEL_LAYER_ATTRS: dict[str, dict[str, Any]] = {
+    "critical_stress": {
+        "units": "Pa",
+        "long_name": "critical weak-layer shear stress tau_star (fluid-solid transition)",
+    },
+    "critical_depth": {
+        "units": "m",
+        "long_name": "critical vertical snow depth h_crit = 2 tau_star / (rho g sin 2 alpha)",
+        "comment": "vertical depth above which this cell becomes triggerable; inf on flat "
+        "(and vertical) cells where no depth reaches tau_star",
+    },
+    "sigma": {
+        "units": "1",
+        "long_name": "dimensionless stress Sigma = 4 (A/B) (tau/eta0)^2",
+        "comment": "computed as Sigma_star (tau/tau_star)^2 with Sigma_star from eq. 10",
+    },
+    "repulsor_nc": {
+        "units": "1",
+        "long_name": "repulsor cluster concentration N_R (where tau > tau_star)",
+        "comment": "a shock must drop N_C below N_R to fluidise the weak layer; NaN where "
+        "tau <= tau_star (no fluid fixed point: any fluidised layer clots back)",
+    },
+    "trigger_sensitivity": {
+        "units": "1",
+        "long_name": "trigger sensitivity N_R / N_p clipped to [0, 1]",
+        "comment": "1: any shock that fluidises the layer (N_C below N_p = 0.3) releases the "
+        "slab; near 0: only a very strong shock does; 0 where tau <= tau_star",
+    },
+}
+
+
+def temperature_field(
+    elevation_m: npt.NDArray[np.floating],
+    t_at_elevation_k: float,
+    reference_elevation_m: float,
+    lapse_k_per_m: float,
+) -> npt.NDArray[np.float64]:
+    """Air/snow temperature (K) from a lapse rate: T(z) = T_0 + Γ (z − z_0)."""
+    return t_at_elevation_k + lapse_k_per_m * (
+        np.asarray(elevation_m, np.float64) - reference_elevation_m
+    )
+
+
+def model_layers(
+    tau_pa: npt.NDArray[np.float32],
+    tau_star_pa: float | npt.NDArray[np.floating],
+    slope_deg: npt.NDArray[np.float32],
+    density_kg_m3: float,
+    valid: npt.NDArray[np.bool_],
+) -> dict[str, npt.NDArray[np.float32]]:
+    """The weak-layer model layers of one scenario (see :data:`MODEL_LAYER_ATTRS`)."""
+    tau_star = np.broadcast_to(np.asarray(tau_star_pa, np.float32), tau_pa.shape)
+    nan = np.float32(np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = tau_pa / tau_star
+    sig = np.where(valid, kwl.sigma_from_stress_ratio(ratio), nan).astype(np.float32)
+    fluid = valid & (tau_pa > tau_star)
+    _, n_r = kwl.fixed_points(np.where(fluid, sig, nan).astype(np.float32))
+    sens = np.where(fluid, kwl.trigger_sensitivity(n_r), np.float32(0.0))
+    h_crit = kslab.critical_depth(slope_deg, tau_star, density_kg_m3)
+    return {
+        "critical_stress": np.where(valid, tau_star, nan).astype(np.float32),
+        "critical_depth": np.where(valid, h_crit, nan).astype(np.float32),
+        "sigma": sig,
+        "repulsor_nc": np.where(fluid, n_r, nan).astype(np.float32),
+        "trigger_sensitivity": np.where(valid, sens, nan).astype(np.float32),
+    }

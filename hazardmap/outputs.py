@@ -1,0 +1,190 @@
+"""Writing a run's outputs: every requested format, the summary and the comparisons.
+
+All files go into a staging directory that becomes the output directory only when complete
+(:mod:`hazardmap.io.staging`). Layout::
+
+    hazard.nc                   every layer (terrain on (y, x), scenarios on (scenario, y, x),
+                                change layers on (pair, y, x))
+    summary.json                parameters, cell counts and areas per class, statistics
+    comparison.csv              (≥ 2 scenarios) areas per class, aspect octant, elevation band
+    comparison_areas.png        (≥ 2 scenarios) triggerable / remote-trigger area per scenario
+    comparison_maps.png         (≥ 2 scenarios) small multiples of the hazard classes
+    terrain/<layer>.tif         elevation, slope, aspect
+    <scenario>/<layer>.tif      scenario layers
+    <scenario>/quicklook.png    hillshade + hazard classes
+    changes/<a>_vs_<b>.tif      change layers
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+from tqdm.auto import tqdm
+
+from hazardmap import __version__
+from hazardmap.comparison import (
+    all_statistics,
+    change_counts,
+    change_layers,
+    write_comparison_csv,
+)
+from hazardmap.fields import terrain as ft
+from hazardmap.fields.grid import cell_sizes, grid_crs
+from hazardmap.fields.hazard import class_counts
+from hazardmap.fields.terrain import TERRAIN_LAYERS
+from hazardmap.io import writers
+from hazardmap.io.comparison_plots import area_plot, small_multiples
+from hazardmap.io.quicklook import quicklook
+from hazardmap.io.staging import staged_directory
+from hazardmap.workflow import Workflow, resolved_workflow, scenario_parameters
+
+log = logging.getLogger(__name__)
+
+
+def scenario_layer_names(ds: xr.Dataset) -> list[str]:
+    """The scenario layers present in ``ds`` (variables on the scenario dimension)."""
+    return [str(n) for n, v in ds.data_vars.items() if "scenario" in v.dims]
+
+
+def with_changes(ds: xr.Dataset, pairs: list[tuple[str, str]]) -> xr.Dataset:
+    """``ds`` plus a ``change`` variable (pair, y, x) when there are pairs to compare."""
+    if not pairs:
+        return ds
+    change = change_layers(ds, pairs)
+    change.attrs["grid_mapping"] = "spatial_ref"
+    return ds.assign(change=change)
+
+
+def summarise(ds: xr.Dataset, wf: Workflow | None, seconds: float) -> dict[str, Any]:
+    """summary.json content: parameters, per-scenario counts, areas and statistics."""
+    sizes = cell_sizes(ds)
+    stats = all_statistics(ds)
+    scenarios: dict[str, Any] = {}
+    by_name = {s.name: s for s in wf.scenarios} if wf else {}
+    for name, st in stats.items():
+        hz = np.asarray(ds["hazard_class"].sel(scenario=name).values)
+        depth = np.asarray(ds["snow_depth"].sel(scenario=name).values)
+        entry: dict[str, Any] = {
+            "parameters": scenario_parameters(by_name[name]) if name in by_name else {},
+            "depth_mean_m": float(np.nanmean(depth)) if np.isfinite(depth).any() else None,
+            "cells": class_counts(hz),
+            **st,
+        }
+        scenarios[name] = entry
+    summary: dict[str, Any] = {
+        "hazardmap_version": __version__,
+        "workflow": resolved_workflow(wf) if wf else None,
+        "dem": {
+            "crs": grid_crs(ds).to_string(),
+            "shape": [int(ds.sizes["y"]), int(ds.sizes["x"])],
+            "valid_cells": int(np.isfinite(ds["elevation"].values).sum()),
+            "cell_size_m": [float(sizes.dx_m.mean()), float(sizes.dy_m.mean())],
+        },
+        "sigma_star": ds.attrs.get("sigma_star"),
+        "scenarios": scenarios,
+        "attribution": ds.attrs.get("data_attribution"),
+        "seconds": round(seconds, 3),
+    }
+    if "change" in ds:
+        summary["changes"] = {
+            str(p): change_counts(np.asarray(ds["change"].sel(pair=p).values))
+            for p in ds["pair"].values
+        }
+    return summary
+
+
+def _tags(ds: xr.Dataset) -> dict[str, str]:
+    tags = {"hazardmap_version": __version__}
+    if ds.attrs.get("data_attribution"):
+        tags["data_attribution"] = str(ds.attrs["data_attribution"])
+    return tags
+
+
+def write_geotiffs(ds: xr.Dataset, stage: Path) -> None:
+    """Every layer as GeoTIFF: terrain/, <scenario>/ and changes/."""
+    tags = _tags(ds)
+    (stage / "terrain").mkdir(exist_ok=True)
+    for name in writers.geotiff_layers(ds, TERRAIN_LAYERS):
+        writers.write_geotiff(ds[name], stage / "terrain" / f"{name}.tif", tags)
+    layers = scenario_layer_names(ds)
+    for scen in tqdm(
+        [str(s) for s in ds["scenario"].values], desc="GeoTIFF", disable=None, leave=False
+    ):
+        sdir = stage / scen
+        sdir.mkdir(exist_ok=True)
+        one = ds.sel(scenario=scen)
+        for layer in layers:
+            if layer in ("snow_depth_input", "wind_exposure_sx") and np.isnan(
+                one["wind_strength"].values
+            ):
+                continue  # only wind scenarios get the wind layers
+            writers.write_geotiff(one[layer], sdir / f"{layer}.tif", tags)
+    if "change" in ds:
+        (stage / "changes").mkdir(exist_ok=True)
+        for pair in ds["pair"].values:
+            writers.write_geotiff(
+                ds["change"].sel(pair=pair), stage / "changes" / f"{pair}.tif", tags
+            )
+
+
+def write_pngs(ds: xr.Dataset, stage: Path) -> None:
+    """Quicklooks per scenario, and comparison plots when there are several scenarios."""
+    sizes = cell_sizes(ds)
+    shade = ft.hillshade(ds["elevation"], sizes)
+    b = ds.rio.bounds()
+    extent = (b[0], b[2], b[1], b[3])
+    width_m = float(sizes.dx_m.mean() * ds.sizes["x"])
+    names = [str(s) for s in ds["scenario"].values]
+    for scen in names:
+        (stage / scen).mkdir(exist_ok=True)
+        quicklook(
+            shade,
+            np.asarray(ds["hazard_class"].sel(scenario=scen).values),
+            extent,
+            width_m,
+            f"{scen}: hazard classes",
+            stage / scen / "quicklook.png",
+        )
+    if len(names) >= 2:
+        stats = all_statistics(ds)
+        depth = [float(v) for v in ds["depth_mean_m"].values] if "depth_mean_m" in ds else None
+        area_plot(stats, depth, stage / "comparison_areas.png")
+        small_multiples(
+            shade,
+            {n: np.asarray(ds["hazard_class"].sel(scenario=n).values) for n in names},
+            extent,
+            stage / "comparison_maps.png",
+        )
+
+
+def write_all(
+    ds: xr.Dataset, formats: tuple[str, ...], stage: Path, summary: dict[str, Any]
+) -> None:
+    """Write every requested format of ``ds`` into ``stage``."""
+    steps = [f for f in ("netcdf", "geotiff", "png") if f in formats]
+    for fmt in tqdm(steps, desc="writing", disable=None, leave=False):
+        if fmt == "netcdf":
+            writers.write_netcdf(ds, stage / "hazard.nc")
+        elif fmt == "geotiff":
+            write_geotiffs(ds, stage)
+        else:
+            write_pngs(ds, stage)
+    if ds.sizes.get("scenario", 0) >= 2:
+        write_comparison_csv(all_statistics(ds), stage / "comparison.csv")
+    writers.write_json(summary, stage / "summary.json")
+
+
+def write_run(
+    ds: xr.Dataset, wf: Workflow, out_dir: Path, overwrite: bool, start: float
+) -> dict[str, Any]:
+    """Add change layers, summarise and write a workflow's outputs atomically."""
+    ds = with_changes(ds, list(wf.compare_pairs))
+    with staged_directory(out_dir, overwrite) as stage:
+        summary = summarise(ds, wf, time.perf_counter() - start)
+        write_all(ds, wf.output.formats, stage, summary)
+    return summary
