@@ -25,7 +25,7 @@ def test_model_layers__present_and_consistent(make_dem: Callable[..., xr.DataArr
     np.testing.assert_allclose(sig, weak_layer.sigma_star().sigma_star * ratio**2, rtol=1e-5)
     fluid = tau > 480.0
     assert fluid.any() and (~fluid & np.isfinite(tau)).any()
-    n_a, n_r = weak_layer.fixed_points(sig[fluid])
+    _, n_r = weak_layer.fixed_points(sig[fluid])
     np.testing.assert_allclose(ds["repulsor_nc"].values[fluid], n_r, rtol=1e-6)
     assert np.isnan(ds["repulsor_nc"].values[~fluid]).all()
     sens = ds["trigger_sensitivity"].values
