@@ -1,0 +1,207 @@
+"""Hazard zones as polygons: triggerable and remote-trigger zones in a GeoPackage.
+
+:func:`write_zones_gpkg` polygonises the ``hazard_class`` layer of every scenario into the
+zones of class 3 (triggerable, τ > τ*) and class 2 (remote-trigger zone), one polygon per
+4-connected region of one class (GDAL's polygonizer with 4-connectivity, so each polygon is
+valid and follows cell edges; two cells touching only at a corner are two polygons).
+
+Layout: **one layer per scenario**, named after the scenario (``hs40``, ...), so QGIS lists
+the scenarios as separate layers that do not overlap within a layer; each feature still
+carries its ``scenario`` so layers can be merged. A Dataset without a ``scenario``
+dimension gives one layer ``hazard_zones``. Fields:
+
+=====================  =====================================================================
+``scenario``           scenario name
+``class``              hazard class value (2 or 3, see ``HazardClass``)
+``class_name``         CF flag meaning of the class (``remote_trigger_zone``, ``triggerable``)
+``area_m2``            planimetric area (m²): polygon area × (CRS unit in m)² on projected
+                       grids, geodesic area on the ellipsoid (pyproj) on geographic grids
+``mean_slope_deg``     mean slope of the zone's cells (degrees)
+``mean_stress_ratio``  mean τ/τ* of the zone's cells
+``min_elevation_m``    lowest cell elevation (m)
+``max_elevation_m``    highest cell elevation (m)
+=====================  =====================================================================
+
+Cell statistics are per zone label (``scipy.ndimage.label`` with 4-connectivity, the same
+regions as the polygons, which are traced from the label image itself), aggregated with
+``numpy.bincount``/``ndimage.minimum``/``maximum``: no loop over cells.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pyogrio
+import rasterio.features
+import shapely
+import xarray as xr
+from affine import Affine
+from pyproj import CRS
+from scipy import ndimage
+
+from hazardmap.fields.grid import grid_crs
+from hazardmap.kernels.classification import FLAG_MEANINGS, HazardClass
+
+log = logging.getLogger(__name__)
+
+#: Classes written as zones, in the order of the features.
+ZONE_CLASSES = (HazardClass.TRIGGERABLE, HazardClass.REMOTE_TRIGGER)
+
+#: Layer name when the Dataset has no scenario dimension.
+DEFAULT_LAYER = "hazard_zones"
+
+FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
+
+
+@dataclass(frozen=True)
+class Zones:
+    """Zones of one scenario: polygons and their attributes (one entry per polygon)."""
+
+    geometry: npt.NDArray[np.object_]  #: shapely Polygons in the grid's CRS
+    fields: dict[str, npt.NDArray[Any]]  #: attribute name → values
+
+    def __len__(self) -> int:
+        return len(self.geometry)
+
+
+def zone_labels(hazard: npt.NDArray[np.uint8]) -> tuple[npt.NDArray[np.int32], npt.NDArray[Any]]:
+    """Label image of the zones (0 elsewhere) and the class of each label (index label − 1).
+
+    Each 4-connected region of one zone class gets its own label, 1 … n.
+    """
+    labels = np.zeros(hazard.shape, dtype=np.int32)
+    classes: list[npt.NDArray[np.uint8]] = []
+    offset = 0
+    for cls in ZONE_CLASSES:
+        lab, n = ndimage.label(hazard == cls, structure=FOUR_CONNECTED)
+        labels[lab > 0] = lab[lab > 0] + offset
+        classes.append(np.full(n, int(cls), dtype=np.uint8))
+        offset += n
+    return labels, np.concatenate(classes) if classes else np.zeros(0, np.uint8)
+
+
+def zone_polygons(labels: npt.NDArray[np.int32], transform: Affine) -> npt.NDArray[np.object_]:
+    """One shapely Polygon per label (index label − 1), traced along cell edges."""
+    n = int(labels.max(initial=0))
+    polygons = np.empty(n, dtype=object)
+    for geom, value in rasterio.features.shapes(
+        labels, mask=labels > 0, connectivity=4, transform=transform
+    ):
+        polygons[int(value) - 1] = shapely.geometry.shape(geom)
+    return polygons
+
+
+def polygon_areas_m2(polygons: npt.NDArray[np.object_], crs: CRS) -> npt.NDArray[np.float64]:
+    """Planimetric areas (m²): projected → area × unit², geographic → geodesic (pyproj)."""
+    if len(polygons) == 0:
+        return np.zeros(0)
+    if crs.is_geographic:
+        geod = crs.get_geod()
+        if geod is None:  # pragma: no cover - a geographic CRS always has an ellipsoid
+            raise ValueError(f"geographic CRS {crs.name} has no ellipsoid")
+        return np.array([abs(geod.geometry_area_perimeter(p)[0]) for p in polygons])
+    unit_m = float(crs.axis_info[0].unit_conversion_factor)
+    return np.asarray(shapely.area(polygons), dtype=np.float64) * unit_m**2
+
+
+def _label_means(
+    values: npt.NDArray[np.floating], labels: npt.NDArray[np.int32], n: int
+) -> npt.NDArray[np.float64]:
+    """Mean of finite ``values`` per label 1 … n (NaN for a label without finite values)."""
+    ok = (labels > 0) & np.isfinite(values)
+    sums = np.bincount(labels[ok], weights=values[ok].astype(np.float64), minlength=n + 1)
+    counts = np.bincount(labels[ok], minlength=n + 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (sums / counts)[1:]
+
+
+def _label_extremes(
+    values: npt.NDArray[np.floating], labels: npt.NDArray[np.int32], n: int
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    index = np.arange(1, n + 1)
+    masked = np.where(np.isfinite(values), labels, 0)
+    lo = np.asarray(ndimage.minimum(values, masked, index), dtype=np.float64)
+    hi = np.asarray(ndimage.maximum(values, masked, index), dtype=np.float64)
+    return lo, hi
+
+
+def scenario_zones(one: xr.Dataset, scenario: str, min_area_m2: float = 0.0) -> Zones:
+    """Zones of one scenario's layers (``hazard_class``, ``slope``, ``stress_ratio``,
+    ``elevation`` on (y, x)), without those smaller than ``min_area_m2`` (m²)."""
+    hazard = np.asarray(one["hazard_class"].values)
+    labels, classes = zone_labels(hazard)
+    n = len(classes)
+    polygons = zone_polygons(labels, one.rio.transform())
+    area = polygon_areas_m2(polygons, grid_crs(one))
+    elev = np.asarray(one["elevation"].values, dtype=np.float64)
+    lo, hi = _label_extremes(elev, labels, n)
+    fields: dict[str, npt.NDArray[Any]] = {
+        "scenario": np.full(n, scenario, dtype=object),
+        "class": classes.astype(np.int32),
+        "class_name": np.array([FLAG_MEANINGS[HazardClass(c)] for c in classes], dtype=object),
+        "area_m2": area,
+        "mean_slope_deg": _label_means(np.asarray(one["slope"].values), labels, n),
+        "mean_stress_ratio": _label_means(np.asarray(one["stress_ratio"].values), labels, n),
+        "min_elevation_m": lo,
+        "max_elevation_m": hi,
+    }
+    keep = area >= min_area_m2
+    return Zones(polygons[keep], {k: v[keep] for k, v in fields.items()})
+
+
+def write_zones_gpkg(ds: xr.Dataset, path: Path, min_area_m2: float = 0.0) -> int:
+    """Write the triggerable and remote-trigger zones of every scenario to a GeoPackage.
+
+    Args:
+        ds: the hazard Dataset (``hazard_class``, ``stress_ratio`` per scenario; ``slope``,
+            ``elevation``), with CRS and transform.
+        path: the ``.gpkg`` to write (replaced if it exists; written to a temporary name
+            first, so a failure leaves no half-written file).
+        min_area_m2: drop zones smaller than this planimetric area (m²).
+
+    Returns:
+        The number of polygons written (all layers).
+    """
+    path = Path(path)
+    crs = grid_crs(ds).to_wkt()
+    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
+    tmp.unlink(missing_ok=True)
+    total = 0
+    try:
+        for name, one in _scenarios(ds):
+            zones = scenario_zones(one, name, min_area_m2)
+            _write_layer(tmp, name, zones, crs)
+            total += len(zones)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    log.info("%d hazard zones written to %s", total, path)
+    return total
+
+
+def _scenarios(ds: xr.Dataset) -> list[tuple[str, xr.Dataset]]:
+    if "scenario" not in ds.dims:
+        name = str(ds["scenario"].values) if "scenario" in ds.coords else DEFAULT_LAYER
+        return [(name, ds)]
+    return [(str(s), ds.sel(scenario=s)) for s in ds["scenario"].values]
+
+
+def _write_layer(path: Path, layer: str, zones: Zones, crs: str) -> None:
+    names = list(zones.fields)
+    pyogrio.raw.write(
+        str(path),
+        geometry=np.asarray(shapely.to_wkb(zones.geometry), dtype=object),
+        field_data=[zones.fields[k] for k in names],
+        fields=names,
+        layer=layer,
+        driver="GPKG",
+        geometry_type="Polygon",
+        crs=crs,
+        append=path.exists(),
+    )
