@@ -2,7 +2,9 @@
 
 Every class also inherits the matching builtin, so callers that catch ``ValueError`` or
 ``OSError`` keep working (the habit of rioxarray's ``MissingCRS(RioXarrayError)``).
-Messages say what was received, what was expected, and how to fix it.
+Messages name the file (and the workflow key or cell count), say what was found, what was
+expected, and how to fix it. Every checked bad input, its message and exit code are listed
+in ``docs/errors.md``.
 
 Exit codes used by the CLI (see README, "Exit codes"):
 
@@ -14,7 +16,7 @@ code  meaning
 2     workflow or command-line usage error (:class:`WorkflowError`)
 3     input data error (:class:`InputDataError`, :class:`GridError`)
 4     output error (:class:`OutputError`)
-130   interrupted (Ctrl-C); temporaries removed
+130   interrupted (Ctrl-C); temporaries removed, earlier outputs untouched
 ====  ==========================================================
 """
 
