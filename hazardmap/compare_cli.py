@@ -11,15 +11,15 @@ from hazardmap.comparison import all_statistics, change_counts, pair_name, write
 from hazardmap.exceptions import InputDataError
 from hazardmap.io import writers
 from hazardmap.io.staging import staged_directory
-from hazardmap.outputs import with_changes
+from hazardmap.outputs import open_result, with_changes
 
 
-def open_result(path: Path) -> xr.Dataset:
-    """Open a ``hazard.nc`` written by ``hazardmap run`` (CRS from its grid mapping)."""
+def load_result(path: Path) -> xr.Dataset:
+    """Open a ``hazard.nc`` written by ``hazardmap run``, checking that it is one."""
     if not path.exists():
         raise InputDataError(f"{path}: file not found; give the hazard.nc of a hazardmap run")
     try:
-        ds = xr.open_dataset(path, engine="netcdf4", decode_coords="all")
+        ds = open_result(path)
     except (OSError, ValueError) as exc:
         raise InputDataError(f"{path}: not a NetCDF file hazardmap can read ({exc})") from exc
     if "hazard_class" not in ds or "scenario" not in ds.coords:
@@ -31,7 +31,7 @@ def compare_result(
     result: Path, base: str, against: str, out: Path | None, overwrite: bool
 ) -> Path:
     """Write the change layer (NetCDF + GeoTIFF), comparison.csv and JSON for one pair."""
-    ds = open_result(Path(result))
+    ds = load_result(Path(result))
     names = [str(n) for n in ds["scenario"].values]
     sub = ds.sel(scenario=[n for n in names if n in (base, against)])
     pair = pair_name(base, against)
@@ -46,7 +46,7 @@ def compare_result(
             {
                 "pair": [base, against],
                 "scenarios": stats,
-                "changes": change_counts(changed["change"].sel(pair=pair).values),
+                "changes": change_counts(changed["change"].sel(pair=pair)),
             },
             stage / "comparison.json",
         )

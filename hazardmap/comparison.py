@@ -41,33 +41,84 @@ def aspect_octant(aspect_deg: npt.NDArray[np.floating]) -> npt.NDArray[np.int8]:
     return np.where(np.isfinite(idx), idx, -1).astype(np.int8)
 
 
-def _areas(mask: npt.NDArray[np.bool_], area: npt.NDArray[np.float64]) -> float:
-    return float((mask * area).sum())
+def _block_sums(
+    hz: npt.NDArray[np.uint8],
+    aspect: npt.NDArray[np.floating],
+    elev: npt.NDArray[np.floating],
+    area: npt.NDArray[np.float64],
+) -> dict[str, dict[str, float]]:
+    """Partial sums of one block: cells and area per class, triggerable area per octant/band."""
+    out: dict[str, dict[str, float]] = {"cells": {}, "area": {}, "aspect": {}, "band": {}}
+    for k, m in FLAG_MEANINGS.items():
+        mask = hz == k
+        out["cells"][m] = float(mask.sum())
+        out["area"][m] = float((mask * area).sum())
+    trig = hz == HazardClass.TRIGGERABLE
+    octant = aspect_octant(aspect)
+    for i, o in enumerate(OCTANTS):
+        out["aspect"][o] = float((area * (trig & (octant == i))).sum())
+    with np.errstate(invalid="ignore"):
+        band = np.floor(elev / ELEVATION_BAND_M)
+    for b in np.unique(band[trig & np.isfinite(band)]):
+        lo = int(b * ELEVATION_BAND_M)
+        key = f"{lo}-{lo + int(ELEVATION_BAND_M)}"
+        out["band"][key] = float((area * (trig & (band == b))).sum())
+    return out
+
+
+def _add(total: dict[str, dict[str, float]], part: dict[str, dict[str, float]]) -> None:
+    for group, values in part.items():
+        g = total.setdefault(group, {})
+        for k, v in values.items():
+            g[k] = g.get(k, 0.0) + v
+
+
+def _blocks(da: xr.DataArray) -> list[tuple[slice, slice]]:
+    """(row, column) slices of a DataArray's dask blocks, or the whole grid in memory."""
+    chunks = da.chunks
+    if chunks is None:
+        return [(slice(None), slice(None))]
+    rows = np.cumsum((0, *chunks[-2]))
+    cols = np.cumsum((0, *chunks[-1]))
+    return [
+        (slice(int(rows[i]), int(rows[i + 1])), slice(int(cols[j]), int(cols[j + 1])))
+        for i in range(len(rows) - 1)
+        for j in range(len(cols) - 1)
+    ]
 
 
 def scenario_statistics(ds: xr.Dataset, name: str, sizes: CellSizes) -> dict[str, Any]:
-    """Areas of one scenario: per class (m², %), triggerable by aspect octant and 100 m band."""
-    area = np.broadcast_to(sizes.area_m2.reshape(-1, 1), (ds.sizes["y"], ds.sizes["x"]))
-    hz = np.asarray(ds["hazard_class"].sel(scenario=name).values)
-    valid_area = _areas(hz != HazardClass.NODATA, area)
-    classes = {m: _areas(hz == k, area) for k, m in FLAG_MEANINGS.items()}
-    trig = hz == HazardClass.TRIGGERABLE
-    octant = aspect_octant(np.asarray(ds["aspect"].values))
-    by_aspect = {o: _areas(trig & (octant == i), area) for i, o in enumerate(OCTANTS)}
-    elev = np.asarray(ds["elevation"].values)
-    band = np.floor(elev / ELEVATION_BAND_M)
-    by_band: dict[str, float] = {}
-    for b in np.unique(band[np.isfinite(band) & trig]):
-        lo = int(b * ELEVATION_BAND_M)
-        by_band[f"{lo}-{lo + int(ELEVATION_BAND_M)}"] = _areas(trig & (band == b), area)
+    """Areas of one scenario: per class (m², %), triggerable by aspect octant and 100 m band.
+
+    Summed block by block, so a chunked (dask) result is never loaded whole.
+    """
+    hz_da = ds["hazard_class"].sel(scenario=name)
+    total: dict[str, dict[str, float]] = {}
+    for rs, cs in _blocks(hz_da):
+        area = np.broadcast_to(sizes.area_m2[rs].reshape(-1, 1), hz_da[rs, cs].shape).astype(
+            np.float64
+        )
+        _add(
+            total,
+            _block_sums(
+                np.asarray(hz_da[rs, cs].values),
+                np.asarray(ds["aspect"][rs, cs].values),
+                np.asarray(ds["elevation"][rs, cs].values),
+                area,
+            ),
+        )
+    classes = {m: total["area"].get(m, 0.0) for m in FLAG_MEANINGS.values()}
+    valid_area = sum(classes.values())
+    bands = dict(sorted(total.get("band", {}).items(), key=lambda kv: int(kv[0].split("-")[0])))
     return {
         "valid_area_m2": valid_area,
+        "cells": {m: int(total["cells"].get(m, 0)) for m in FLAG_MEANINGS.values()},
         "area_m2": classes,
         "area_percent": {
             k: 100.0 * v / valid_area if valid_area else 0.0 for k, v in classes.items()
         },
-        "triggerable_area_by_aspect_m2": by_aspect,
-        "triggerable_area_by_elevation_m2": by_band,
+        "triggerable_area_by_aspect_m2": {o: total["aspect"].get(o, 0.0) for o in OCTANTS},
+        "triggerable_area_by_elevation_m2": bands,
     }
 
 
@@ -78,30 +129,29 @@ def all_statistics(ds: xr.Dataset) -> dict[str, dict[str, Any]]:
 
 
 def change_layers(ds: xr.Dataset, pairs: Sequence[tuple[str, str]]) -> xr.DataArray:
-    """Change layers (pair, y, x) uint8 between scenario pairs (base, other)."""
+    """Change layers (pair, y, x) uint8 between scenario pairs (base, other); lazy on dask."""
     names = [str(n) for n in ds["scenario"].values]
     for a, b in pairs:
         for n in (a, b):
             if n not in names:
                 raise WorkflowError(f"no scenario {n!r} to compare; scenarios: {', '.join(names)}")
+    hz = ds["hazard_class"]
     layers = [
-        change_class(
-            np.asarray(ds["hazard_class"].sel(scenario=a).values),
-            np.asarray(ds["hazard_class"].sel(scenario=b).values),
+        xr.apply_ufunc(
+            change_class,
+            hz.sel(scenario=a, drop=True),
+            hz.sel(scenario=b, drop=True),
+            dask="parallelized",
+            output_dtypes=[np.uint8],
         )
         for a, b in pairs
     ]
-    da = xr.DataArray(
-        np.stack(layers),
-        dims=("pair", "y", "x"),
-        coords={
-            "pair": np.array([pair_name(a, b) for a, b in pairs], dtype=object),
-            "y": ds["y"],
-            "x": ds["x"],
-        },
-        name="change",
-        attrs=dict(CHANGE_ATTRS),
-    )
+    da = xr.concat(layers, dim="pair", coords="minimal", compat="override")
+    pair_names = np.array([pair_name(a, b) for a, b in pairs], dtype=object)
+    da = da.assign_coords(pair=("pair", pair_names))
+    da = da.drop_vars([c for c in da.coords if c not in ("pair", "x", "y", "spatial_ref")])
+    da.name = "change"
+    da.attrs = dict(CHANGE_ATTRS)
     da["pair"].attrs = {"long_name": "compared scenarios: <base>_vs_<other>"}
     return da
 
@@ -111,9 +161,14 @@ def pair_name(a: str, b: str) -> str:
     return f"{a}_vs_{b}"
 
 
-def change_counts(change: npt.NDArray[np.uint8]) -> dict[str, int]:
-    """Cells per change class."""
-    return {m: int((change == k).sum()) for k, m in CHANGE_MEANINGS.items()}
+def change_counts(change: xr.DataArray) -> dict[str, int]:
+    """Cells per change class (summed block by block)."""
+    counts = dict.fromkeys(CHANGE_MEANINGS.values(), 0)
+    for rs, cs in _blocks(change):
+        block = np.asarray(change[rs, cs].values)
+        for k, m in CHANGE_MEANINGS.items():
+            counts[m] += int((block == k).sum())
+    return counts
 
 
 def write_comparison_csv(stats: dict[str, dict[str, Any]], path: Path) -> None:

@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import dask.array as dsa
 import numpy as np
 import xarray as xr
 from tqdm.auto import tqdm
@@ -35,12 +36,13 @@ from hazardmap.comparison import (
 )
 from hazardmap.fields import terrain as ft
 from hazardmap.fields.grid import cell_sizes, grid_crs
-from hazardmap.fields.hazard import class_counts
 from hazardmap.fields.terrain import TERRAIN_LAYERS
 from hazardmap.io import writers
+from hazardmap.io.avaframe import write_avaframe
 from hazardmap.io.comparison_plots import area_plot, small_multiples
-from hazardmap.io.quicklook import quicklook
+from hazardmap.io.quicklook import quicklook, stress_ratio_map
 from hazardmap.io.staging import staged_directory
+from hazardmap.io.vector import write_zones_gpkg
 from hazardmap.workflow import Workflow, resolved_workflow, scenario_parameters
 
 log = logging.getLogger(__name__)
@@ -64,25 +66,23 @@ def summarise(ds: xr.Dataset, wf: Workflow | None, seconds: float) -> dict[str, 
     """summary.json content: parameters, per-scenario counts, areas and statistics."""
     sizes = cell_sizes(ds)
     stats = all_statistics(ds)
-    scenarios: dict[str, Any] = {}
     by_name = {s.name: s for s in wf.scenarios} if wf else {}
+    scenarios: dict[str, Any] = {}
     for name, st in stats.items():
-        hz = np.asarray(ds["hazard_class"].sel(scenario=name).values)
-        depth = np.asarray(ds["snow_depth"].sel(scenario=name).values)
-        entry: dict[str, Any] = {
+        depth = ds["snow_depth"].sel(scenario=name)
+        mean = float(depth.mean(skipna=True))
+        scenarios[name] = {
             "parameters": scenario_parameters(by_name[name]) if name in by_name else {},
-            "depth_mean_m": float(np.nanmean(depth)) if np.isfinite(depth).any() else None,
-            "cells": class_counts(hz),
+            "depth_mean_m": mean if np.isfinite(mean) else None,
             **st,
         }
-        scenarios[name] = entry
     summary: dict[str, Any] = {
         "hazardmap_version": __version__,
         "workflow": resolved_workflow(wf) if wf else None,
         "dem": {
             "crs": grid_crs(ds).to_string(),
             "shape": [int(ds.sizes["y"]), int(ds.sizes["x"])],
-            "valid_cells": int(np.isfinite(ds["elevation"].values).sum()),
+            "valid_cells": int(ds["elevation"].notnull().sum()),
             "cell_size_m": [float(sizes.dx_m.mean()), float(sizes.dy_m.mean())],
         },
         "sigma_star": ds.attrs.get("sigma_star"),
@@ -92,8 +92,7 @@ def summarise(ds: xr.Dataset, wf: Workflow | None, seconds: float) -> dict[str, 
     }
     if "change" in ds:
         summary["changes"] = {
-            str(p): change_counts(np.asarray(ds["change"].sel(pair=p).values))
-            for p in ds["pair"].values
+            str(p): change_counts(ds["change"].sel(pair=p)) for p in ds["pair"].values
         }
     return summary
 
@@ -132,59 +131,119 @@ def write_geotiffs(ds: xr.Dataset, stage: Path) -> None:
             )
 
 
+#: Largest side (pixels) of the maps drawn in PNGs; bigger grids are decimated.
+PNG_MAX_PIXELS = 2048
+
+
+def _decimated(ds: xr.Dataset) -> xr.Dataset:
+    """Every k-th cell (nearest) so that maps stay under :data:`PNG_MAX_PIXELS` a side."""
+    step = max(1, int(np.ceil(max(ds.sizes["y"], ds.sizes["x"]) / PNG_MAX_PIXELS)))
+    if step == 1:
+        return ds
+    small = ds[["elevation", "hazard_class"]].isel(
+        y=slice(None, None, step), x=slice(None, None, step)
+    )
+    return small.rio.write_transform(small.rio.transform(recalc=True))
+
+
 def write_pngs(ds: xr.Dataset, stage: Path) -> None:
     """Quicklooks per scenario, and comparison plots when there are several scenarios."""
-    sizes = cell_sizes(ds)
-    shade = ft.hillshade(ds["elevation"], sizes)
+    small = _decimated(ds)
+    sizes = cell_sizes(small)
+    shade = ft.hillshade(small["elevation"].load(), sizes)
     b = ds.rio.bounds()
     extent = (b[0], b[2], b[1], b[3])
-    width_m = float(sizes.dx_m.mean() * ds.sizes["x"])
+    width_m = float(cell_sizes(ds).dx_m.mean() * ds.sizes["x"])
     names = [str(s) for s in ds["scenario"].values]
+    classes = {n: np.asarray(small["hazard_class"].sel(scenario=n).values) for n in names}
     for scen in names:
         (stage / scen).mkdir(exist_ok=True)
         quicklook(
             shade,
-            np.asarray(ds["hazard_class"].sel(scenario=scen).values),
+            classes[scen],
             extent,
             width_m,
             f"{scen}: hazard classes",
             stage / scen / "quicklook.png",
         )
+        if "stress_ratio" in ds:
+            ratio = ds["stress_ratio"].sel(scenario=scen)
+            if small is not ds:
+                step = ds.sizes["x"] // small.sizes["x"] or 1
+                ratio = ratio.isel(y=slice(None, None, step), x=slice(None, None, step))
+                ratio = ratio[: shade.shape[0], : shade.shape[1]]
+            stress_ratio_map(
+                shade,
+                np.asarray(ratio.values),
+                extent,
+                width_m,
+                f"{scen}: stress ratio τ/τ*",
+                stage / scen / "stress_ratio.png",
+            )
     if len(names) >= 2:
         stats = all_statistics(ds)
         depth = [float(v) for v in ds["depth_mean_m"].values] if "depth_mean_m" in ds else None
         area_plot(stats, depth, stage / "comparison_areas.png")
-        small_multiples(
-            shade,
-            {n: np.asarray(ds["hazard_class"].sel(scenario=n).values) for n in names},
-            extent,
-            stage / "comparison_maps.png",
-        )
+        small_multiples(shade, classes, extent, stage / "comparison_maps.png")
 
 
 def write_all(
     ds: xr.Dataset, formats: tuple[str, ...], stage: Path, summary: dict[str, Any]
 ) -> None:
-    """Write every requested format of ``ds`` into ``stage``."""
-    steps = [f for f in ("netcdf", "geotiff", "png") if f in formats]
+    """Write every requested format of ``ds`` into ``stage`` (NetCDF first, see write_run)."""
+    steps = [f for f in FORMAT_ORDER if f in formats]
     for fmt in tqdm(steps, desc="writing", disable=None, leave=False):
         if fmt == "netcdf":
-            writers.write_netcdf(ds, stage / "hazard.nc")
+            if not (stage / "hazard.nc").exists():
+                writers.write_netcdf(ds, stage / "hazard.nc")
         elif fmt == "geotiff":
             write_geotiffs(ds, stage)
-        else:
+        elif fmt == "png":
             write_pngs(ds, stage)
+        elif fmt == "gpkg":
+            write_zones_gpkg(ds, stage / "zones.gpkg")
+        elif fmt == "avaframe":
+            for scen in ds["scenario"].values:
+                write_avaframe(ds, str(scen), stage / "avaframe")
     if ds.sizes.get("scenario", 0) >= 2:
-        write_comparison_csv(all_statistics(ds), stage / "comparison.csv")
+        write_comparison_csv(summary["scenarios"], stage / "comparison.csv")
     writers.write_json(summary, stage / "summary.json")
+
+
+FORMAT_ORDER = ("netcdf", "geotiff", "png", "gpkg", "avaframe")
+
+
+def _is_lazy(ds: xr.Dataset) -> bool:
+    return any(isinstance(v.data, dsa.Array) for v in ds.data_vars.values())
 
 
 def write_run(
     ds: xr.Dataset, wf: Workflow, out_dir: Path, overwrite: bool, start: float
 ) -> dict[str, Any]:
-    """Add change layers, summarise and write a workflow's outputs atomically."""
+    """Add change layers, summarise and write a workflow's outputs atomically.
+
+    A lazy (chunked) Dataset is computed exactly once: streamed block by block into
+    ``hazard.nc`` (a hidden temporary one if NetCDF was not asked for), which is then reopened
+    lazily for the GeoTIFFs, pictures and statistics.
+    """
     ds = with_changes(ds, list(wf.compare_pairs))
     with staged_directory(out_dir, overwrite) as stage:
+        if _is_lazy(ds):
+            chunks = {d: c[0] for d, c in ds.chunks.items() if d in ("y", "x")}
+            nc = stage / ("hazard.nc" if "netcdf" in wf.output.formats else ".hazard.tmp.nc")
+            writers.write_netcdf(ds, nc)
+            ds = open_result(nc, chunks)
         summary = summarise(ds, wf, time.perf_counter() - start)
         write_all(ds, wf.output.formats, stage, summary)
+        ds.close()
+        (stage / ".hazard.tmp.nc").unlink(missing_ok=True)
     return summary
+
+
+def open_result(path: Path, chunks: dict[str, int] | None = None) -> xr.Dataset:
+    """Open a ``hazard.nc`` (lazily with ``chunks``) with its CRS from the grid mapping."""
+    ds = xr.open_dataset(path, engine="netcdf4", decode_coords="all", chunks=chunks)
+    for name in ds.data_vars:
+        if "flag_values" in ds[name].attrs and ds[name].dtype != np.uint8:
+            ds[name] = ds[name].fillna(255).astype(np.uint8)
+    return ds

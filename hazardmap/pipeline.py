@@ -13,26 +13,39 @@ from __future__ import annotations
 import json
 import logging
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import dask.array as dsa
 import numpy as np
+import rasterio
+import rasterio.errors
 import xarray as xr
 from tqdm.auto import tqdm
 
 from hazardmap import __version__
 from hazardmap.exceptions import InputDataError
+from hazardmap.fields import chunked
 from hazardmap.fields import snow as fsnow
 from hazardmap.fields import terrain as ft
 from hazardmap.fields.grid import CellSizes, cell_sizes, grid_crs
-from hazardmap.fields.hazard import ConnectivityParams, scenario_dataset
+from hazardmap.fields.hazard import (
+    ALL_LAYERS,
+    LAYER_ATTRS,
+    STANDARD_LAYERS,
+    ConnectivityParams,
+    scenario_dataset,
+)
 from hazardmap.fields.terrain import ELEVATION_ATTRS
 from hazardmap.fields.weak_layer import temperature_field
+from hazardmap.io.chunked import read_dem_chunked
 from hazardmap.io.rasters import check_depth_values, depth_array, read_dem, read_depth_raster
 from hazardmap.io.staging import check_target
 from hazardmap.kernels import weak_layer as kwl
+from hazardmap.kernels.uncertainty import TRIGGER_PROBABILITY_ATTRS, trigger_probability
 from hazardmap.outputs import write_run
 from hazardmap.synthetic import synthetic_dem
 from hazardmap.workflow import DepthSpec, WeakLayerSpec, WindSpec, Workflow, resolved_workflow
@@ -52,6 +65,8 @@ class ScenarioInput:
         tau_star_pa: critical stress τ* (Pa), a number or a (y, x) array; None: default.
         wind: wind loading applied to the depth before eq. 13, or None.
         description: resolved parameters recorded on the scenario coordinate.
+        uncertainty: ``density_sd_kg_m3`` and ``tau_star_log_sd`` for the
+            ``trigger_probability`` layer, or None.
     """
 
     depth: DepthInput
@@ -59,15 +74,15 @@ class ScenarioInput:
     tau_star_pa: float | xr.DataArray | None = None
     wind: WindSpec | None = None
     description: Mapping[str, Any] = field(default_factory=dict)
+    uncertainty: Mapping[str, float] | None = None
 
 
 def terrain_dataset(dem: xr.DataArray, sizes: CellSizes) -> xr.Dataset:
     """Elevation, slope and aspect of a DEM as one Dataset (computed once per run)."""
     elevation = dem.astype(np.float32)
     elevation.attrs = dict(ELEVATION_ATTRS)
-    return xr.Dataset(
-        {"elevation": elevation, "slope": ft.slope(dem, sizes), "aspect": ft.aspect(dem, sizes)}
-    )
+    slope, aspect = ft.slope_aspect(dem, sizes)
+    return xr.Dataset({"elevation": elevation, "slope": slope, "aspect": aspect})
 
 
 def _depth_on_grid(depth: DepthInput, dem: xr.DataArray, name: str) -> xr.DataArray:
@@ -77,13 +92,14 @@ def _depth_on_grid(depth: DepthInput, dem: xr.DataArray, name: str) -> xr.DataAr
                 f"scenario {name!r}: depth array has shape {depth.shape}, the DEM {dem.shape}; "
                 "give it on the DEM grid (or a raster file, which is reprojected)"
             )
-        values = np.asarray(depth.values, dtype=np.float32)
-        check_depth_values(values, f"scenario {name!r}")
-        return depth_array(values, dem, source=str(depth.attrs.get("source", "array")))
+        if not isinstance(depth.data, dsa.Array):  # lazy depths are checked where read
+            check_depth_values(np.asarray(depth.values), f"scenario {name!r}")
+        source = str(depth.attrs.get("source", "array"))
+        return depth_array(depth.data.astype(np.float32), dem, source=source)
     if not np.isfinite(depth) or depth < 0:
         raise InputDataError(f"scenario {name!r}: depth_m = {depth}; expected a depth >= 0 m")
-    values = np.where(np.isfinite(dem.values), np.float32(depth), np.float32(np.nan))
-    return depth_array(values, dem, source=f"uniform {depth} m")
+    values = xr.where(dem.notnull(), np.float32(depth), np.float32(np.nan)).astype(np.float32)
+    return depth_array(values.data, dem, source=f"uniform {depth} m")
 
 
 class _WindCache:
@@ -97,8 +113,24 @@ class _WindCache:
         key = wind.exposure_key
         if key not in self.fields:
             log.info("wind exposure Sx from %g deg (dmax %g m)", wind.from_deg, wind.dmax_m)
-            self.fields[key] = fsnow.wind_exposure(self.dem, self.sizes, *key)
+            if isinstance(self.dem.data, dsa.Array):
+                sx = self.dem.copy(data=chunked.wind_exposure_dask(self.dem, self.sizes, *key))
+                sx.attrs = layer_attrs("wind_exposure_sx")
+                self.fields[key] = sx
+            else:
+                self.fields[key] = fsnow.wind_exposure(self.dem, self.sizes, *key)
         return self.fields[key]
+
+
+def _wind_loaded(
+    depth_in: xr.DataArray, sx: xr.DataArray, sizes: CellSizes, w: WindSpec
+) -> xr.DataArray:
+    if isinstance(depth_in.data, dsa.Array):
+        data = chunked.wind_loaded_depth_dask(
+            depth_in.data, sx.data, sizes, w.strength, w.max_factor, w.max_depth_m
+        )
+        return depth_in.copy(data=data)
+    return fsnow.wind_loaded_depth(depth_in, sx, sizes, w.strength, w.max_factor, w.max_depth_m)
 
 
 def _scenario_layers(
@@ -108,43 +140,58 @@ def _scenario_layers(
     terrain: xr.Dataset,
     sizes: CellSizes,
     winds: _WindCache,
-    density: float,
-    tau_star: float | xr.DataArray,
+    defaults: tuple[float, float | xr.DataArray],
     params: ConnectivityParams,
+    layers: tuple[str, ...],
 ) -> xr.Dataset:
     depth_in = _depth_on_grid(inp.depth, dem, name)
     # Only cells with a slope are mapped (not the 3×3 rim around nodata): wind moves snow
     # among those cells, so the volume is conserved over exactly what is mapped.
-    depth_in = depth_in.where(np.isfinite(terrain["slope"]))
-    depth = depth_in
-    sx = None
-    if inp.wind is not None:
-        sx = winds.get(inp.wind)
-        w = inp.wind
-        depth = fsnow.wind_loaded_depth(
-            depth_in, sx, sizes, w.strength, w.max_factor, w.max_depth_m
+    depth_in = depth_in.where(terrain["slope"].notnull())
+    sx = winds.get(inp.wind) if inp.wind is not None else None
+    depth = _wind_loaded(depth_in, sx, sizes, inp.wind) if sx is not None and inp.wind else depth_in
+    rho = inp.density_kg_m3 if inp.density_kg_m3 is not None else defaults[0]
+    tau = inp.tau_star_pa if inp.tau_star_pa is not None else defaults[1]
+    if isinstance(tau, xr.DataArray) and "critical_stress" not in layers:
+        layers = (*layers, "critical_stress")  # a τ* raster is always worth seeing
+    ds = scenario_dataset(terrain["slope"], depth, rho, tau, params, sizes, layers)
+    if inp.uncertainty:
+        ds["trigger_probability"] = _trigger_probability(
+            ds["snow_depth"], terrain["slope"], rho, tau, inp.uncertainty
         )
-    rho = inp.density_kg_m3 if inp.density_kg_m3 is not None else density
-    tau = inp.tau_star_pa if inp.tau_star_pa is not None else tau_star
-    ds = scenario_dataset(terrain["slope"], depth, rho, tau, params, sizes)
     if winds.fields:  # some scenario has wind: every scenario gets both layers
-        ds["snow_depth_input"] = ds["snow_depth"].copy(
-            data=np.where(np.isfinite(ds["snow_depth"]), depth_in.values, np.nan)
-        )
-        ds["snow_depth_input"].attrs = dict(fsnow_attrs("snow_depth_input"))
-        sx_values = sx.values if sx is not None else np.full(dem.shape, np.nan, np.float32)
-        ds["wind_exposure_sx"] = (
-            ("y", "x"),
-            sx_values.astype(np.float32),
-            fsnow_attrs("wind_exposure_sx"),
-        )
+        ds["snow_depth_input"] = depth_in.where(ds["snow_depth"].notnull()).astype(np.float32)
+        ds["snow_depth_input"].attrs = layer_attrs("snow_depth_input")
+        nan_sx = xr.full_like(terrain["slope"], np.nan)
+        ds["wind_exposure_sx"] = (sx if sx is not None else nan_sx).astype(np.float32)
+        ds["wind_exposure_sx"].attrs = layer_attrs("wind_exposure_sx")
     return ds
 
 
-def fsnow_attrs(name: str) -> dict[str, Any]:
-    """CF attributes of a snow layer."""
-    from hazardmap.fields.hazard import LAYER_ATTRS
+def _trigger_probability(
+    depth: xr.DataArray,
+    slope: xr.DataArray,
+    rho: float,
+    tau: float | xr.DataArray,
+    spread: Mapping[str, float],
+) -> xr.DataArray:
+    """P(τ > τ*) for an uncertain density and a lognormal τ* (see kernels.uncertainty)."""
+    sd_rho = float(spread.get("density_sd_kg_m3", 0.0))
+    sd_tau = float(spread.get("tau_star_log_sd", 0.0))
 
+    def kernel(h: Any, a: Any, t: Any) -> Any:
+        return trigger_probability(h, a, rho, sd_rho, t, sd_tau)
+
+    tau_da = tau if isinstance(tau, xr.DataArray) else xr.full_like(slope, float(tau))
+    out = xr.apply_ufunc(
+        kernel, depth, slope, tau_da, dask="parallelized", output_dtypes=[np.float32]
+    )
+    out.attrs = dict(TRIGGER_PROBABILITY_ATTRS)
+    return out
+
+
+def layer_attrs(name: str) -> dict[str, Any]:
+    """CF attributes of a layer."""
     return dict(LAYER_ATTRS[name])
 
 
@@ -160,6 +207,7 @@ def map_hazard(
     tau_star_pa: float | xr.DataArray = 480.0,
     connectivity: ConnectivityParams | None = None,
     attrs: Mapping[str, Any] | None = None,
+    layers: tuple[str, ...] = STANDARD_LAYERS,
 ) -> xr.Dataset:
     """Map slab-avalanche triggering hazard for one DEM and several depth scenarios.
 
@@ -171,6 +219,9 @@ def map_hazard(
         tau_star_pa: default critical weak-layer shear stress τ* (Pa), number or (y, x) array.
         connectivity: parameters of the remote-trigger connectivity pass.
         attrs: extra global attributes.
+        layers: scenario layers to compute (:data:`STANDARD_LAYERS` or :data:`ALL_LAYERS`).
+
+    A dask-backed DEM (``dem.chunk(...)``) gives a lazy Dataset computed block by block.
 
     Returns:
         Dataset with terrain layers on (y, x), scenario layers on (scenario, y, x), the
@@ -187,8 +238,9 @@ def map_hazard(
     for inp in inputs.values():
         if inp.wind is not None:
             winds.get(inp.wind)
+    defaults = (density_kg_m3, tau_star_pa)
     per_scenario = [
-        _scenario_layers(name, inp, dem, terrain, sizes, winds, density_kg_m3, tau_star_pa, params)
+        _scenario_layers(name, inp, dem, terrain, sizes, winds, defaults, params, layers)
         for name, inp in tqdm(
             inputs.items(), desc="scenarios", unit="scenario", disable=None, leave=False
         )
@@ -230,10 +282,11 @@ def _scenario_coords(
 
     def tau_value(inp: ScenarioInput) -> float:
         t = inp.tau_star_pa if inp.tau_star_pa is not None else tau_star
-        return float(np.nanmean(t.values)) if isinstance(t, xr.DataArray) else float(t)
+        return float(t.mean()) if isinstance(t, xr.DataArray) else float(t)
 
     wind = [i.wind for i in inputs.values()]
-    has_depth = bool(np.isfinite(scen["snow_depth"].values).any())
+    lazy = isinstance(scen["snow_depth"].data, dsa.Array)  # stats would cost a pass: skipped
+    has_depth = not lazy and bool(np.isfinite(scen["snow_depth"].values).any())
     coords: dict[str, tuple[str, Any, dict[str, str]]] = {
         "depth_source": (
             "scenario",
@@ -293,22 +346,52 @@ def _describe_depth(depth: DepthInput) -> str:
 
 
 def _georeference(ds: xr.Dataset, dem: xr.DataArray, crs: Any) -> xr.Dataset:
-    ds = ds.rio.write_crs(crs, grid_mapping_name="spatial_ref")
-    ds = ds.rio.write_transform(dem.rio.transform())
-    ds = ds.rio.write_coordinate_system()
+    # inplace: rioxarray otherwise deep-copies every array (half the run time at 4096²)
+    ds.rio.write_crs(crs, grid_mapping_name="spatial_ref", inplace=True)
+    ds.rio.write_transform(dem.rio.transform(), inplace=True)
+    ds.rio.write_coordinate_system(inplace=True)
     for name in ds.data_vars:
         ds[name].attrs["grid_mapping"] = "spatial_ref"
     return ds
 
 
-def load_dem(wf: Workflow) -> xr.DataArray:
-    """The workflow's DEM: a raster file or a synthetic terrain."""
+#: Above this many cells a run is chunked (dask) unless told otherwise (``chunks=0``).
+AUTO_CHUNK_CELLS = 64_000_000
+#: Block size (cells per side) of automatically chunked runs.
+AUTO_CHUNK_SIZE = 4096
+
+
+def choose_chunks(n_cells: int, chunks: int | None) -> int | None:
+    """Block size of a run: given (0 = in memory), automatic above a size, or None."""
+    if chunks is not None:
+        return chunks or None
+    return AUTO_CHUNK_SIZE if n_cells > AUTO_CHUNK_CELLS else None
+
+
+def _raster_cells(path: Path) -> int:
+    try:
+        with rasterio.open(path) as ds:
+            return int(ds.width * ds.height)
+    except rasterio.errors.RasterioError:
+        return 0  # read_dem reports the problem with the file
+
+
+def load_dem(wf: Workflow, chunks: int | None = None) -> xr.DataArray:
+    """The workflow's DEM (raster file or synthetic), dask-backed in blocks when chunked."""
     d = wf.dem
     if d.synthetic is not None:
-        return synthetic_dem(d.synthetic, d.size, d.cell_size_m, d.slope_deg, d.aspect_deg)  # type: ignore[arg-type]
+        kind = d.synthetic
+        dem = synthetic_dem(kind, d.size, d.cell_size_m, d.slope_deg, d.aspect_deg)  # type: ignore[arg-type]
+        size = choose_chunks(d.size[0] * d.size[1], chunks)
+        return dem.chunk({"y": size, "x": size}) if size else dem
     if d.path is None:  # pragma: no cover - the workflow parser guarantees path or synthetic
         raise InputDataError("[dem] has neither path nor synthetic")
-    return read_dem(d.path, crs=d.crs, band=d.band)
+    size = choose_chunks(_raster_cells(d.path), chunks)
+    if size:
+        return read_dem_chunked(
+            d.path, size, crs=d.crs, band=d.band, check_range=not d.allow_any_elevation
+        )
+    return read_dem(d.path, crs=d.crs, band=d.band, check_range=not d.allow_any_elevation)
 
 
 def scenario_depth(spec: DepthSpec, dem: xr.DataArray, name: str) -> DepthInput:
@@ -381,13 +464,14 @@ def scenario_inputs(wf: Workflow, dem: xr.DataArray) -> dict[str, ScenarioInput]
             tau_star_pa=critical_stress_field(s.weak_layer, dem),
             wind=s.wind,
             description={"depth_source": s.depth.describe()},
+            uncertainty=dict(wf.uncertainty) or None,
         )
     return out
 
 
-def map_workflow(wf: Workflow) -> xr.Dataset:
-    """Read a workflow's inputs and map every scenario (no files written)."""
-    dem = load_dem(wf)
+def map_workflow(wf: Workflow, chunks: int | None = None) -> xr.Dataset:
+    """Read a workflow's inputs and map every scenario (no files written; lazy if chunked)."""
+    dem = load_dem(wf, chunks)
     inputs = scenario_inputs(wf, dem)
     attrs: dict[str, Any] = {"workflow": json.dumps(resolved_workflow(wf), default=str)}
     if wf.dem.attribution:
@@ -399,6 +483,7 @@ def map_workflow(wf: Workflow) -> xr.Dataset:
         tau_star_pa=wf.tau_star_pa,
         connectivity=wf.connectivity,
         attrs=attrs,
+        layers=ALL_LAYERS if wf.output.layers == "all" else STANDARD_LAYERS,
     )
 
 
@@ -411,12 +496,48 @@ class RunResult:
     seconds: float
 
 
-def run_workflow(wf: Workflow, out: Path | None = None, overwrite: bool | None = None) -> RunResult:
-    """Run a workflow: check inputs, map every scenario, write outputs atomically."""
+def run_workflow(
+    wf: Workflow,
+    out: Path | None = None,
+    overwrite: bool | None = None,
+    chunks: int | None = None,
+    scheduler: str | None = None,
+) -> RunResult:
+    """Run a workflow: check inputs, map every scenario, write outputs atomically.
+
+    Args:
+        wf: the validated workflow.
+        out: output directory (default: the workflow's ``[output] dir``).
+        overwrite: replace an existing output directory.
+        chunks: block size (cells per side) of a chunked dask run; None: automatic (above
+            :data:`AUTO_CHUNK_CELLS` cells); 0: in memory.
+        scheduler: address of a dask.distributed scheduler to run on (tcp://host:8786).
+    """
     start = time.perf_counter()
     out_dir = Path(out) if out is not None else wf.output.dir
     overwrite = wf.output.overwrite if overwrite is None else overwrite
     check_target(out_dir, overwrite)
-    ds = map_workflow(wf)
-    summary = write_run(ds, wf, out_dir, overwrite, start)
+    with dask_client(scheduler):
+        ds = map_workflow(wf, chunks)
+        summary = write_run(ds, wf, out_dir, overwrite, start)
     return RunResult(out_dir, summary, time.perf_counter() - start)
+
+
+@contextmanager
+def dask_client(address: str | None) -> Iterator[None]:
+    """Run the dask work of the block on an existing dask.distributed cluster."""
+    if address is None:
+        yield
+        return
+    from distributed import Client
+
+    try:
+        client = Client(address, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise InputDataError(
+            f"cannot reach the dask scheduler at {address} ({exc}); start it or fix --scheduler"
+        ) from exc
+    try:
+        yield
+    finally:
+        client.close()

@@ -20,7 +20,7 @@ from hazardmap.exceptions import WorkflowError
 from hazardmap.fields.hazard import ConnectivityParams
 from hazardmap.synthetic import KINDS
 
-OutputFormat = Literal["netcdf", "geotiff", "png"]
+OutputFormat = Literal["netcdf", "geotiff", "png", "gpkg", "avaframe"]
 FORMATS: tuple[str, ...] = get_args(OutputFormat)
 SCENARIO_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
@@ -148,6 +148,7 @@ class OutputConfig:
     dir: Path
     formats: tuple[str, ...] = FORMATS
     overwrite: bool = False
+    layers: str = "standard"
 
 
 @dataclass(frozen=True)
@@ -297,6 +298,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "dir": PATH,
         "formats": Key((list,), lambda v: all(f in FORMATS for f in v), f"a list from {FORMATS}"),
         "overwrite": Key((bool,), None, "true or false"),
+        "layers": Key((str,), lambda v: v in ("standard", "all"), "'standard' or 'all'"),
     },
 }
 
@@ -574,6 +576,7 @@ def parse_workflow(
             dir=cast(Path, _resolve(base, out.get("dir", "out"))),
             formats=tuple(dict.fromkeys(out.get("formats", FORMATS))),
             overwrite=bool(out.get("overwrite", False)),
+            layers=str(out.get("layers", "standard")),
         ),
         density_kg_m3=float(slab.get("density_kg_m3", 300.0)),
         weak_layer=weak,

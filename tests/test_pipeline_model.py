@@ -9,6 +9,7 @@ import numpy as np
 import rasterio
 import xarray as xr
 
+from hazardmap.fields.hazard import ALL_LAYERS
 from hazardmap.kernels import slab, weak_layer
 from hazardmap.kernels.stress import shear_stress
 from hazardmap.pipeline import map_hazard, map_workflow
@@ -18,7 +19,7 @@ from tests.conftest import BUNDLED_DEM
 
 def test_model_layers__present_and_consistent(make_dem: Callable[..., xr.DataArray]) -> None:
     dem = make_dem("valley", shape=(40, 60), slope_deg=35.0)
-    ds = map_hazard(dem, {"hs50": 0.5}).sel(scenario="hs50")
+    ds = map_hazard(dem, {"hs50": 0.5}, layers=ALL_LAYERS).sel(scenario="hs50")
     tau = ds["shear_stress"].values
     ratio = ds["stress_ratio"].values
     sig = ds["sigma"].values
@@ -60,6 +61,8 @@ depth_m = 0.45
 name = "warm"
 depth_m = 0.45
 tau_star_pa = 480.0
+[output]
+layers = "all"
 """
 
 

@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from hazardmap.cli import main
 from hazardmap.comparison import change_layers
 from hazardmap.exceptions import WorkflowError
+from hazardmap.fields.hazard import ALL_LAYERS
 from hazardmap.kernels.classification import ChangeClass, HazardClass
 from hazardmap.pipeline import map_hazard, map_workflow, run_workflow
 from hazardmap.synthetic import synthetic_dem
@@ -50,10 +51,10 @@ def test_triggerable_area__never_decreases_with_uniform_depth(depths: list[float
 
 def test_scenarios__order_and_grouping_do_not_change_results() -> None:
     dem = synthetic_dem("valley", shape=(30, 60), slope_deg=35.0)
-    both = map_hazard(dem, {"a": 0.5, "b": 0.3})
-    rev = map_hazard(dem, {"b": 0.3, "a": 0.5})
+    both = map_hazard(dem, {"a": 0.5, "b": 0.3}, layers=ALL_LAYERS)
+    rev = map_hazard(dem, {"b": 0.3, "a": 0.5}, layers=ALL_LAYERS)
     for name in ("a", "b"):
-        alone = map_hazard(dem, {name: {"a": 0.5, "b": 0.3}[name]})
+        alone = map_hazard(dem, {name: {"a": 0.5, "b": 0.3}[name]}, layers=ALL_LAYERS)
         for var in ("hazard_class", "shear_stress", "trigger_sensitivity"):
             x = both[var].sel(scenario=name).values
             np.testing.assert_array_equal(x, rev[var].sel(scenario=name).values)

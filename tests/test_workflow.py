@@ -23,7 +23,8 @@ def test_workflow__paths_relative_to_file(write_workflow: Callable[[str], Path])
     wf = load_workflow(write_workflow(BASE))
     assert wf.dem.path == (write_workflow(BASE).parent / "dem.tif").resolve()
     assert wf.tau_star_pa == 480.0 and wf.density_kg_m3 == 300.0
-    assert wf.connectivity.connectivity == 8 and wf.output.formats == ("netcdf", "geotiff", "png")
+    assert wf.connectivity.connectivity == 8
+    assert wf.output.formats == ("netcdf", "geotiff", "png", "gpkg", "avaframe")
 
 
 @pytest.mark.parametrize(

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import dask.array as dsa
 import numpy as np
 import numpy.typing as npt
 import xarray as xr
@@ -89,10 +90,53 @@ class ConnectivityParams:
     trigger_distance: bool = False
 
 
+#: Scenario layers of a standard run (``[output] layers = "standard"``, the default).
+STANDARD_LAYERS = (
+    "snow_depth",
+    "slab_thickness",
+    "shear_stress",
+    "stress_ratio",
+    "triggerable",
+    "remote_trigger",
+    "hazard_class",
+)
+#: The weak-layer model layers added by ``layers = "all"``.
+MODEL_LAYERS = tuple(MODEL_LAYER_ATTRS)
+ALL_LAYERS = STANDARD_LAYERS + MODEL_LAYERS
+
+
 def _flag(mask: npt.NDArray[np.bool_], valid: npt.NDArray[np.bool_]) -> npt.NDArray[np.uint8]:
     out = mask.astype(np.uint8)
     out[~valid] = FLAG_NODATA
     return out
+
+
+@dataclass(frozen=True)
+class Masks:
+    """Per-cell state of one scenario on one block."""
+
+    valid: npt.NDArray[np.bool_]
+    depth: npt.NDArray[np.float32]
+    tau: npt.NDArray[np.float32]
+    domain: npt.NDArray[np.bool_]
+    trig: npt.NDArray[np.bool_]
+
+
+def scenario_masks(
+    slope_deg: npt.NDArray[np.float32],
+    depth_m: npt.NDArray[np.float32],
+    density_kg_m3: float,
+    tau_star_pa: float | npt.NDArray[np.floating],
+    params: ConnectivityParams,
+) -> Masks:
+    """Valid cells, eq. 13 stress, collapse domain W and triggerable cells T of a block."""
+    valid = np.isfinite(slope_deg) & np.isfinite(depth_m)
+    if np.ndim(tau_star_pa):
+        valid &= np.isfinite(tau_star_pa)
+    depth = np.where(valid, depth_m, np.float32(np.nan)).astype(np.float32)
+    tau = ks.shear_stress(depth, slope_deg, density_kg_m3)
+    domain = kconn.collapse_domain(depth, params.min_depth_m)
+    return Masks(valid, depth, tau, domain, kconn.triggerable(domain, tau, tau_star_pa))
 
 
 def scenario_arrays(
@@ -102,41 +146,48 @@ def scenario_arrays(
     tau_star_pa: float | npt.NDArray[np.floating],
     params: ConnectivityParams,
     sizes: CellSizes,
+    layers: tuple[str, ...] = STANDARD_LAYERS,
+    connected: npt.NDArray[np.bool_] | None = None,
 ) -> dict[str, npt.NDArray[Any]]:
-    """All per-scenario layers as numpy arrays (see :data:`LAYER_ATTRS`)."""
-    valid = np.isfinite(slope_deg) & np.isfinite(depth_m)
-    if np.ndim(tau_star_pa):
-        valid &= np.isfinite(tau_star_pa)
-    depth = np.where(valid, depth_m, np.float32(np.nan)).astype(np.float32)
-    tau = ks.shear_stress(depth, slope_deg, density_kg_m3)
-    domain = kconn.collapse_domain(depth, params.min_depth_m)
-    trig = kconn.triggerable(domain, tau, tau_star_pa)
-    flat = kconn.flat_collapse_zone(domain, trig, slope_deg, params.flat_slope_max_deg)
-    connected = kconn.components_with_trigger(domain, trig, params.connectivity)
+    """The requested per-scenario layers of one block (see :data:`LAYER_ATTRS`).
+
+    ``connected`` (cells of W whose component holds a T cell) is computed here for a whole
+    grid in memory, or given by the caller for one block of a chunked run.
+    """
+    m = scenario_masks(slope_deg, depth_m, density_kg_m3, tau_star_pa, params)
+    flat = kconn.flat_collapse_zone(m.domain, m.trig, slope_deg, params.flat_slope_max_deg)
+    if connected is None:
+        connected = kconn.components_with_trigger(m.domain, m.trig, params.connectivity)
     distance = None
     if params.trigger_distance or params.max_propagation_m is not None:
+        limit = np.inf if params.max_propagation_m is None else params.max_propagation_m
         distance = kconn.trigger_distance(
-            domain,
-            trig,
-            sizes.dx_m,
-            sizes.dy_m,
-            params.connectivity,
-            np.inf if params.max_propagation_m is None else params.max_propagation_m,
+            m.domain, m.trig, sizes.dx_m, sizes.dy_m, params.connectivity, limit
         )
     remote = kconn.remote_trigger(flat, connected, distance, params.max_propagation_m)
-    layers: dict[str, npt.NDArray[Any]] = {
-        "snow_depth": depth,
-        "slab_thickness": ks.slab_thickness(depth, slope_deg),
-        "shear_stress": tau,
-        "stress_ratio": ks.stress_ratio(tau, tau_star_pa),
-        "triggerable": _flag(trig, valid),
-        "remote_trigger": _flag(remote, valid),
-        "hazard_class": kc.hazard_class(valid, domain, trig, remote),
-        **model_layers(tau, tau_star_pa, slope_deg, density_kg_m3, valid),
-    }
+    out: dict[str, npt.NDArray[Any]] = {}
+    for name in layers:
+        if name == "snow_depth":
+            out[name] = m.depth
+        elif name == "slab_thickness":
+            out[name] = ks.slab_thickness(m.depth, slope_deg)
+        elif name == "shear_stress":
+            out[name] = m.tau
+        elif name == "stress_ratio":
+            out[name] = ks.stress_ratio(m.tau, tau_star_pa)
+        elif name == "triggerable":
+            out[name] = _flag(m.trig, m.valid)
+        elif name == "remote_trigger":
+            out[name] = _flag(remote, m.valid)
+        elif name == "hazard_class":
+            out[name] = kc.hazard_class(m.valid, m.domain, m.trig, remote)
+    wanted_model = [n for n in layers if n in MODEL_LAYERS]
+    if wanted_model:
+        model = model_layers(m.tau, tau_star_pa, slope_deg, density_kg_m3, m.valid)
+        out.update({n: model[n] for n in wanted_model})
     if params.trigger_distance and distance is not None:
-        layers["trigger_distance"] = distance
-    return layers
+        out["trigger_distance"] = distance
+    return out
 
 
 def scenario_dataset(
@@ -146,17 +197,30 @@ def scenario_dataset(
     tau_star_pa: float | xr.DataArray,
     params: ConnectivityParams,
     sizes: CellSizes,
+    layers: tuple[str, ...] = STANDARD_LAYERS,
 ) -> xr.Dataset:
-    """Per-scenario layers as a Dataset on the slope's (y, x) grid, with CF attributes."""
-    tau_star = tau_star_pa.values if isinstance(tau_star_pa, xr.DataArray) else tau_star_pa
-    arrays = scenario_arrays(
-        np.asarray(slope.values, np.float32),
-        np.asarray(depth.values, np.float32),
-        density_kg_m3,
-        tau_star,
-        params,
-        sizes,
-    )
+    """Per-scenario layers as a Dataset on the slope's (y, x) grid, with CF attributes.
+
+    In memory for numpy-backed inputs; lazily, block by block, for dask-backed ones (the
+    same kernels; components are merged across blocks, see :mod:`hazardmap.fields.chunked`).
+    """
+    if isinstance(slope.data, dsa.Array):
+        from hazardmap.fields.chunked import scenario_arrays_dask
+
+        arrays: dict[str, Any] = scenario_arrays_dask(
+            slope, depth, density_kg_m3, tau_star_pa, params, layers
+        )
+    else:
+        tau_star = tau_star_pa.values if isinstance(tau_star_pa, xr.DataArray) else tau_star_pa
+        arrays = scenario_arrays(
+            np.asarray(slope.values, np.float32),
+            np.asarray(depth.values, np.float32),
+            density_kg_m3,
+            tau_star,
+            params,
+            sizes,
+            layers,
+        )
     ds = xr.Dataset(coords={"y": slope["y"], "x": slope["x"]})
     for name, values in arrays.items():
         ds[name] = (("y", "x"), values, dict(LAYER_ATTRS[name]))

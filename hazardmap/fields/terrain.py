@@ -110,6 +110,20 @@ def aspect(dem: xr.DataArray, sizes: CellSizes | None = None) -> xr.DataArray:
     return _field(dem, _gradient_field(dem, sizes, kt.aspect_from_gradient), "aspect", ASPECT_ATTRS)
 
 
+def slope_aspect(
+    dem: xr.DataArray, sizes: CellSizes | None = None
+) -> tuple[xr.DataArray, xr.DataArray]:
+    """Slope and aspect (degrees) from one Horn gradient pass (in memory), or two (dask)."""
+    sizes = sizes or cell_sizes(dem)
+    if isinstance(dem.data, dsa.Array):
+        return slope(dem, sizes), aspect(dem, sizes)
+    gx, gy = kt.horn_gradient(np.asarray(dem.values, np.float32), sizes.dx_m, sizes.dy_m)
+    return (
+        _field(dem, kt.slope_from_gradient(gx, gy), "slope", SLOPE_ATTRS),
+        _field(dem, kt.aspect_from_gradient(gx, gy), "aspect", ASPECT_ATTRS),
+    )
+
+
 def hillshade(dem: xr.DataArray, sizes: CellSizes | None = None) -> npt.NDArray[np.float32]:
     """Hillshade in [0, 1] (sun from the north-west at 45°) for quicklook maps, in memory."""
     sizes = sizes or cell_sizes(dem)

@@ -1,26 +1,48 @@
-"""Writers: CF-1.8 NetCDF, GeoTIFF per layer, summary JSON.
+"""Writers: CF-1.8 NetCDF, Cloud-Optimized GeoTIFF per layer, summary JSON.
 
 Every output carries its georeferencing (CRS, transform), units, long names and, for
 categorical layers, the meaning of each value (CF ``flag_values``/``flag_meanings`` in
-NetCDF; a colour table and category tags in GeoTIFF). Float nodata is written as
-:data:`FLOAT_NODATA`, categorical nodata as 255.
+NetCDF; a colour table, category names and ``CATEGORY_<n>`` tags in GeoTIFF, plus a QGIS
+``.qml`` style). Float nodata is written as :data:`FLOAT_NODATA`, categorical nodata as 255.
+
+GeoTIFFs are Cloud-Optimized (GDAL's COG driver): 256 × 256 tiles, internal overviews
+(``MODE`` resampling for classes, ``NEAREST`` for circular angles, ``AVERAGE`` otherwise),
+ZSTD with a predictor. The layer is first built in memory (``/vsimem``) with every tag,
+then copied once with the COG driver, so the header stays COG-valid. GDAL has no TIFF tag
+for category names; they go to the PAM sidecar ``<name>.tif.aux.xml`` (``<CategoryNames>``),
+which GDAL/QGIS read with the file (``gdalinfo`` lists them under "Categories").
+
+NetCDF is CF-1.8 with no error from the IOOS compliance checker (``cf:1.8``): categorical
+layers are stored as ``short`` (CF-1.8 has no unsigned types) with ``_FillValue = 255``,
+coordinates without ``_FillValue``, the grid mapping as ``int``, and a ``history``
+attribute. The scenario (and comparison pair) names stay string coordinate variables, so
+``xr.open_dataset(...).sel(scenario="hs40")`` works on the file (CF purists would make
+them label variables, CF §6.1; the checker only skips its monotonicity test on them).
 """
 
 from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Iterable
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Mapping
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+import dask.array as dsa
 import numpy as np
+import numpy.typing as npt
 import rasterio
+import rasterio.shutil
 import xarray as xr
+from rasterio.io import MemoryFile
+from rasterio.windows import Window
 
+from hazardmap import __version__
 from hazardmap.fields.grid import grid_crs
 from hazardmap.fields.hazard import FLAG_NODATA
-from hazardmap.kernels.classification import CLASS_COLOURS
+from hazardmap.io.styles import class_colours, class_meanings, is_categorical, write_qml
 
 log = logging.getLogger(__name__)
 
@@ -30,102 +52,294 @@ FLOAT_NODATA = -9999.0
 #: NetCDF compression (zlib + shuffle; level chosen for speed, see benchmarks/).
 NETCDF_COMPRESSION = {"zlib": True, "complevel": 4, "shuffle": True}
 
-#: GeoTIFF creation options: tiled, ZSTD-compressed with a predictor.
-GEOTIFF_OPTIONS: dict[str, Any] = {
-    "driver": "GTiff",
-    "tiled": True,
-    "blockxsize": 256,
-    "blockysize": 256,
-    "compress": "zstd",
-    "zstd_level": 9,
-    "bigtiff": "if_safer",
+#: COG creation options (GDAL COG driver): tiles, ZSTD with a predictor (2 for integer,
+#: 3 for float layers, chosen by ``PREDICTOR=YES``), overviews down to one tile.
+COG_OPTIONS: dict[str, Any] = {
+    "blocksize": 256,
+    "compress": "ZSTD",
+    "level": 3,
+    "predictor": "YES",
+    "bigtiff": "IF_SAFER",
+    "overviews": "AUTO",
 }
 
-FLAG_COLOURS = {
-    0: (255, 255, 255, 0),
-    1: (220, 30, 30, 255),
-}
+#: Layers holding angles on a circle (degrees): overviews pick, never average, them.
+CIRCULAR_LAYERS = frozenset({"aspect"})
+
+__all__ = [
+    "CIRCULAR_LAYERS",
+    "COG_OPTIONS",
+    "FLOAT_NODATA",
+    "geotiff_layers",
+    "is_categorical",
+    "overview_resampling",
+    "write_geotiff",
+    "write_json",
+    "write_netcdf",
+]
 
 
-def is_categorical(da: xr.DataArray) -> bool:
-    """True for uint8 flag layers (CF ``flag_values``)."""
-    return "flag_values" in da.attrs
+# --------------------------------------------------------------------------- NetCDF
 
 
 def _encoding(da: xr.DataArray) -> dict[str, Any]:
     enc: dict[str, Any] = dict(NETCDF_COMPRESSION)
     if is_categorical(da):
-        enc.update(dtype="uint8", _FillValue=np.uint8(FLAG_NODATA))
+        enc.update(dtype="int16", _FillValue=np.int16(FLAG_NODATA))
     elif np.issubdtype(da.dtype, np.floating):
         enc.update(dtype="float32", _FillValue=np.float32(FLOAT_NODATA))
+    elif da.dtype == np.bool_:
+        enc.update(dtype="int8")
+    elif np.issubdtype(da.dtype, np.integer) and da.dtype not in (np.int8, np.int16, np.int32):
+        enc.update(dtype="int32")
     if da.ndim >= 2:
         chunks = [1] * (da.ndim - 2) + [min(da.shape[-2], 512), min(da.shape[-1], 512)]
         enc["chunksizes"] = tuple(chunks)
     return enc
 
 
+def cf_dataset(ds: xr.Dataset) -> tuple[xr.Dataset, dict[str, dict[str, Any]]]:
+    """The Dataset as written to NetCDF (a shallow copy) and its encoding, CF-1.8 clean.
+
+    - categorical layers: ``short`` with ``_FillValue`` 255 and ``flag_values`` of the same
+      type (CF §2.2 has no unsigned types in CF-1.8; §3.5 flag type = variable type);
+    - coordinates ``x``/``y`` without ``_FillValue`` (CF §2.5.1), grid mapping as ``int``;
+    - string coordinates (``scenario``, ``pair``) as NetCDF-4 strings;
+    - ``history`` records the writer and time (CF §2.6.2), unless already given.
+    """
+    out = ds.copy()
+    for name, da in out.data_vars.items():
+        if is_categorical(da):
+            out[name].attrs["flag_values"] = np.asarray(da.attrs["flag_values"], dtype=np.int16)
+    out.attrs.setdefault(
+        "history",
+        f"{datetime.now(UTC).strftime('%Y-%m-%dT%H:%M:%SZ')} written by hazardmap {__version__}",
+    )
+    encoding = {str(n): _encoding(da) for n, da in out.data_vars.items()}
+    for name, coord in out.coords.items():
+        if name in ("x", "y"):
+            encoding[str(name)] = {"_FillValue": None}
+        elif coord.dtype.kind in "OUS":
+            encoding[str(name)] = {"dtype": str}
+    if "spatial_ref" in out.coords:
+        encoding["spatial_ref"] = {"dtype": "int32"}
+    return out, encoding
+
+
 def write_netcdf(ds: xr.Dataset, path: Path) -> None:
     """Write the hazard Dataset as CF-1.8 NetCDF-4 (GDAL/QGIS georeference every variable)."""
-    encoding = {name: _encoding(da) for name, da in ds.data_vars.items()}
-    if "scenario" in ds.coords:
-        encoding["scenario"] = {"dtype": str}
-    ds.to_netcdf(path, engine="netcdf4", format="NETCDF4", encoding=encoding)
+    out, encoding = cf_dataset(ds)
+    out.to_netcdf(path, engine="netcdf4", format="NETCDF4", encoding=encoding)
 
 
-def write_geotiff(da: xr.DataArray, path: Path, tags: dict[str, str] | None = None) -> None:
-    """Write one (y, x) layer as a tiled, compressed GeoTIFF with nodata, units and legend."""
+# --------------------------------------------------------------------------- GeoTIFF
+
+
+def overview_resampling(da: xr.DataArray) -> str:
+    """Overview resampling of a layer: MODE (classes), NEAREST (angles), AVERAGE (rest)."""
+    if is_categorical(da):
+        return "MODE"
+    if da.name in CIRCULAR_LAYERS:
+        return "NEAREST"
+    return "AVERAGE"
+
+
+def band_statistics(values: npt.NDArray[np.floating]) -> dict[str, str]:
+    """GDAL ``STATISTICS_*`` band tags of the finite cells (none if there are none)."""
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return {}
+    stats = {
+        "STATISTICS_MINIMUM": float(finite.min()),
+        "STATISTICS_MAXIMUM": float(finite.max()),
+        "STATISTICS_MEAN": float(finite.mean(dtype=np.float64)),
+        "STATISTICS_STDDEV": float(finite.std(dtype=np.float64)),
+        "STATISTICS_VALID_PERCENT": 100.0 * finite.size / values.size,
+    }
+    return {k: repr(v) for k, v in stats.items()}
+
+
+def write_geotiff(da: xr.DataArray, path: Path, tags: Mapping[str, str] | None = None) -> None:
+    """Write one (y, x) layer as a Cloud-Optimized GeoTIFF with nodata, units and legend.
+
+    Categorical layers (CF flags): uint8, nodata 255, colour table, ``CATEGORY_<n>`` tags,
+    category names in ``<path>.aux.xml`` and a QGIS style ``<name>.qml``. Float layers:
+    float32, nodata :data:`FLOAT_NODATA`, unit, ``STATISTICS_*`` tags (and a ``.qml`` for
+    ``stress_ratio``). Both: band description = ``long_name``, dataset ``tags``.
+
+    A dask-backed layer is written block by block (bounded memory): into a tiled temporary
+    GeoTIFF beside ``path``, then copied once with the COG driver.
+
+    Args:
+        da: the layer, (y, x), with CRS and transform (rioxarray) and CF attributes.
+        path: the ``.tif`` to write.
+        tags: dataset tags (e.g. ``hazardmap_version``, ``data_attribution``).
+    """
     categorical = is_categorical(da)
-    values = np.asarray(da.values)
-    if categorical:
-        data = values.astype(np.uint8)
-        nodata: float = FLAG_NODATA
-        dtype = "uint8"
-        predictor = 2
-    else:
-        data = np.where(np.isfinite(values), values, FLOAT_NODATA).astype(np.float32)
-        nodata, dtype, predictor = FLOAT_NODATA, "float32", 3
-    ny, nx = data.shape
+    ny, nx = da.shape
     profile = {
-        **GEOTIFF_OPTIONS,
+        "driver": "GTiff",
         "width": nx,
         "height": ny,
         "count": 1,
-        "dtype": dtype,
-        "nodata": nodata,
+        "dtype": "uint8" if categorical else "float32",
+        "nodata": float(FLAG_NODATA) if categorical else FLOAT_NODATA,
         "crs": grid_crs(da).to_wkt(),
         "transform": da.rio.transform(),
-        "predictor": predictor,
     }
-    if nx < 256 or ny < 256:
-        profile.update(tiled=False)
-        profile.pop("blockxsize")
-        profile.pop("blockysize")
-    with rasterio.open(path, "w", **profile) as dst:
-        dst.write(data, 1)
-        dst.set_band_description(1, str(da.attrs.get("long_name", da.name)))
-        if "units" in da.attrs:
-            dst.set_band_unit(1, str(da.attrs["units"]))
-        band_tags = {k: str(v) for k, v in da.attrs.items() if k in ("units", "long_name")}
-        if categorical:
-            band_tags.update(_category_tags(da))
-            dst.write_colormap(1, _colour_table(str(da.name)))
-        dst.update_tags(1, **band_tags)
-        dst.update_tags(**(tags or {}))
+    band_tags = {k: str(v) for k, v in da.attrs.items() if k in ("units", "long_name")}
+    if categorical:
+        band_tags.update(_category_tags(da))
+    if isinstance(da.data, dsa.Array):
+        _write_geotiff_blocks(da, path, profile, band_tags, dict(tags or {}))
+    else:
+        values = np.asarray(da.values)
+        if not categorical:
+            band_tags.update(band_statistics(values.astype(np.float32)))
+        with MemoryFile() as mem:
+            with mem.open(**profile) as src:
+                src.write(_encode(values, categorical), 1)
+                _band_metadata(src, da, band_tags, dict(tags or {}))
+            with mem.open() as src:
+                _copy_cog(src, path, da)
+    if categorical:
+        write_category_names(path, _category_names(da))
+    write_qml(da, path)
+
+
+def _encode(values: npt.NDArray[Any], categorical: bool) -> npt.NDArray[Any]:
+    """A block as written: uint8 classes, or float32 with nodata for non-finite values."""
+    if categorical:
+        return values.astype(np.uint8)
+    return np.where(np.isfinite(values), values, FLOAT_NODATA).astype(np.float32)
+
+
+def _band_metadata(
+    dst: Any, da: xr.DataArray, band_tags: dict[str, str], tags: dict[str, str]
+) -> None:
+    dst.set_band_description(1, str(da.attrs.get("long_name", da.name)))
+    if "units" in da.attrs:
+        dst.set_band_unit(1, str(da.attrs["units"]))
+    if is_categorical(da):
+        dst.write_colormap(1, _colour_table(da))
+    dst.update_tags(1, **band_tags)
+    dst.update_tags(**tags)
+
+
+def _copy_cog(src: Any, path: Path, da: xr.DataArray) -> None:
+    rasterio.shutil.copy(
+        src, str(path), driver="COG", overview_resampling=overview_resampling(da), **COG_OPTIONS
+    )
+
+
+def _write_geotiff_blocks(
+    da: xr.DataArray,
+    path: Path,
+    profile: dict[str, Any],
+    band_tags: dict[str, str],
+    tags: dict[str, str],
+) -> None:
+    """Windowed write of a dask-backed layer, with statistics accumulated per block."""
+    categorical = is_categorical(da)
+    tmp = path.with_name(f".{path.name}.blocks.tif")
+    data = da.data
+    rows = np.cumsum((0, *data.chunks[0]))
+    cols = np.cumsum((0, *data.chunks[1]))
+    count, total, total_sq = 0, 0.0, 0.0
+    lo, hi = np.inf, -np.inf
+    try:
+        with rasterio.open(
+            tmp,
+            "w",
+            tiled=True,
+            blockxsize=512,
+            blockysize=512,
+            compress="zstd",
+            zstd_level=1,
+            bigtiff="if_safer",
+            **profile,
+        ) as dst:
+            for i, j in np.ndindex(*data.numblocks):
+                block = np.asarray(data.blocks[i, j].compute())
+                window = Window(int(cols[j]), int(rows[i]), block.shape[1], block.shape[0])
+                dst.write(_encode(block, categorical), 1, window=window)
+                if not categorical:
+                    finite = block[np.isfinite(block)].astype(np.float64)
+                    if finite.size:
+                        count += finite.size
+                        total += float(finite.sum())
+                        total_sq += float((finite * finite).sum())
+                        lo, hi = min(lo, float(finite.min())), max(hi, float(finite.max()))
+            if count:
+                mean = total / count
+                band_tags.update(
+                    {
+                        "STATISTICS_MINIMUM": repr(lo),
+                        "STATISTICS_MAXIMUM": repr(hi),
+                        "STATISTICS_MEAN": repr(mean),
+                        "STATISTICS_STDDEV": repr(
+                            float(np.sqrt(max(total_sq / count - mean**2, 0)))
+                        ),
+                        "STATISTICS_VALID_PERCENT": repr(
+                            100.0 * count / (data.shape[0] * data.shape[1])
+                        ),
+                    }
+                )
+            _band_metadata(dst, da, band_tags, tags)
+        with rasterio.open(tmp) as src:
+            _copy_cog(src, path, da)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def _category_tags(da: xr.DataArray) -> dict[str, str]:
-    values = [int(v) for v in np.atleast_1d(da.attrs["flag_values"])]
-    meanings = str(da.attrs["flag_meanings"]).split()
-    tags = {f"CATEGORY_{v}": m for v, m in zip(values, meanings, strict=True)}
-    tags["flag_values"] = " ".join(map(str, values))
-    tags["flag_meanings"] = " ".join(meanings)
+    meanings = class_meanings(da)
+    tags = {f"CATEGORY_{v}": m for v, m in meanings.items()}
+    tags["flag_values"] = " ".join(map(str, meanings))
+    tags["flag_meanings"] = " ".join(meanings.values())
     return tags
 
 
-def _colour_table(name: str) -> dict[int, tuple[int, int, int, int]]:
-    colours = dict(CLASS_COLOURS) if name == "hazard_class" else dict(FLAG_COLOURS)
+def _category_names(da: xr.DataArray) -> list[str]:
+    """GDAL category names: entry i names value i (empty for values without a class)."""
+    meanings = class_meanings(da)
+    return [meanings.get(i, "") for i in range(max(meanings) + 1)]
+
+
+def _colour_table(da: xr.DataArray) -> dict[int, tuple[int, int, int, int]]:
+    colours = class_colours(da)
     colours.setdefault(FLAG_NODATA, (0, 0, 0, 0))
     return {int(k): v for k, v in colours.items()}
+
+
+def aux_xml_path(path: Path) -> Path:
+    """GDAL's PAM sidecar of a raster: ``<name>.tif.aux.xml``."""
+    return Path(f"{path}.aux.xml")
+
+
+def write_category_names(path: Path, names: list[str], band: int = 1) -> Path:
+    """Add GDAL category names of ``band`` to the raster's PAM sidecar (merging if present).
+
+    rasterio has no ``SetCategoryNames``; GDAL keeps GeoTIFF category names in the PAM
+    ``.aux.xml`` anyway, so writing it directly is what GDAL itself would do.
+    """
+    aux = aux_xml_path(path)
+    root = ET.parse(aux).getroot() if aux.exists() else ET.Element("PAMDataset")
+    el = next(
+        (b for b in root.iter("PAMRasterBand") if b.get("band") == str(band)),
+        None,
+    )
+    if el is None:
+        el = ET.SubElement(root, "PAMRasterBand", band=str(band))
+    for old in el.findall("CategoryNames"):
+        el.remove(old)
+    cats = ET.SubElement(el, "CategoryNames")
+    for name in names:
+        ET.SubElement(cats, "Category").text = name
+    tree = ET.ElementTree(root)
+    ET.indent(tree)
+    tree.write(aux, encoding="utf-8", xml_declaration=False)
+    return aux
 
 
 def write_json(obj: Any, path: Path) -> None:

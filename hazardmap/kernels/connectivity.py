@@ -12,6 +12,7 @@ slopes connected to it; where those carry τ > τ* the slab releases. On one blo
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -153,3 +154,120 @@ def remote_trigger(
         with np.errstate(invalid="ignore"):
             out &= distance_m <= max_propagation_m
     return np.asarray(out)
+
+
+# --- Connected components across blocks (for chunked/dask runs) ---------------------------
+#
+# Each block is labelled on its own (scipy.ndimage.label); a small summary (number of labels,
+# which labels hold a triggerable cell, the labels along the four block edges) is enough to
+# merge labels across block borders: adjacent edge cells that are both in the domain join
+# their labels (4-connectivity: the facing cell; 8-connectivity: also the two diagonal ones,
+# and the corner cells of diagonal blocks). A union-find over those pairs (a sparse graph's
+# connected components) gives, per block label, whether its global component holds a
+# triggerable cell. A second pass relabels each block and looks its labels up.
+
+
+@dataclass(frozen=True)
+class BlockSummary:
+    """What the cross-block merge needs of one labelled block."""
+
+    n: int  #: number of labels in the block (1..n)
+    has_trigger: npt.NDArray[np.bool_]  #: (n+1,) label holds a triggerable cell
+    top: npt.NDArray[np.int32]  #: labels of the first row (0: not in the domain)
+    bottom: npt.NDArray[np.int32]
+    left: npt.NDArray[np.int32]
+    right: npt.NDArray[np.int32]
+
+
+def block_summary(domain: BoolArray, trig: BoolArray, connectivity: Connectivity) -> BlockSummary:
+    """Label one block of the collapse domain and summarise it for the cross-block merge."""
+    labels, n = ndimage.label(domain, structure=structure(connectivity))
+    labels = labels.astype(np.int32, copy=False)
+    has = np.zeros(n + 1, dtype=bool)
+    has[labels[trig & domain]] = True
+    has[0] = False
+    return BlockSummary(
+        n, has, labels[0].copy(), labels[-1].copy(), labels[:, 0].copy(), labels[:, -1].copy()
+    )
+
+
+def _edge_pairs(
+    a: npt.NDArray[np.int32], b: npt.NDArray[np.int32], diagonal: bool
+) -> list[tuple[npt.NDArray[np.int32], npt.NDArray[np.int32]]]:
+    """Label pairs joined across a border: a[i]–b[i] (and a[i]–b[i±1] with diagonals)."""
+    out = [(a, b)]
+    if diagonal and a.size > 1:
+        out += [(a[:-1], b[1:]), (a[1:], b[:-1])]
+    return out
+
+
+def merge_block_summaries(
+    summaries: list[list[BlockSummary]], connectivity: Connectivity
+) -> list[list[npt.NDArray[np.bool_]]]:
+    """Per block, per local label: does its global component hold a triggerable cell?
+
+    Args:
+        summaries: block summaries on the block grid, ``summaries[i][j]`` for block row i,
+            column j.
+        connectivity: 4 or 8 (8 also joins diagonal neighbours across borders and corners).
+
+    Returns:
+        ``lookup[i][j][label]`` → bool, label 0 (outside the domain) False.
+    """
+    rows, cols = len(summaries), len(summaries[0])
+    offsets = np.zeros((rows, cols), dtype=np.int64)
+    total = 0
+    for i in range(rows):
+        for j in range(cols):
+            offsets[i, j] = total
+            total += summaries[i][j].n + 1
+    diagonal = connectivity == 8
+    src: list[npt.NDArray[np.int64]] = []
+    dst: list[npt.NDArray[np.int64]] = []
+
+    def join(la: npt.NDArray[np.int32], oa: int, lb: npt.NDArray[np.int32], ob: int) -> None:
+        both = (la > 0) & (lb > 0)
+        src.append(la[both].astype(np.int64) + oa)
+        dst.append(lb[both].astype(np.int64) + ob)
+
+    for i in range(rows):
+        for j in range(cols):
+            s, o = summaries[i][j], int(offsets[i, j])
+            if i + 1 < rows:
+                t, ot = summaries[i + 1][j], int(offsets[i + 1, j])
+                for a, b in _edge_pairs(s.bottom, t.top, diagonal):
+                    join(a, o, b, ot)
+            if j + 1 < cols:
+                t, ot = summaries[i][j + 1], int(offsets[i, j + 1])
+                for a, b in _edge_pairs(s.right, t.left, diagonal):
+                    join(a, o, b, ot)
+            if diagonal and i + 1 < rows and j + 1 < cols:  # corner to corner
+                t, ot = summaries[i + 1][j + 1], int(offsets[i + 1, j + 1])
+                join(s.bottom[-1:], o, t.top[:1], ot)
+            if diagonal and i + 1 < rows and j > 0:
+                t, ot = summaries[i + 1][j - 1], int(offsets[i + 1, j - 1])
+                join(s.bottom[:1], o, t.top[-1:], ot)
+    a = np.concatenate(src) if src else np.zeros(0, np.int64)
+    b = np.concatenate(dst) if dst else np.zeros(0, np.int64)
+    graph = sparse.coo_matrix((np.ones(a.size, np.int8), (a, b)), shape=(total, total))
+    _, component = csgraph.connected_components(graph, directed=False)
+    has_local = np.concatenate(
+        [summaries[i][j].has_trigger for i in range(rows) for j in range(cols)]
+    )
+    comp_has = np.zeros(component.max() + 1 if total else 1, dtype=bool)
+    comp_has[component[has_local]] = True
+    merged = comp_has[component]
+    return [
+        [merged[offsets[i, j] : offsets[i, j] + summaries[i][j].n + 1].copy() for j in range(cols)]
+        for i in range(rows)
+    ]
+
+
+def connected_from_lookup(
+    domain: BoolArray, connectivity: Connectivity, lookup: npt.NDArray[np.bool_]
+) -> BoolArray:
+    """Relabel a block and map its labels through the merged lookup (second pass)."""
+    labels, n = ndimage.label(domain, structure=structure(connectivity))
+    if n + 1 != lookup.size:  # the same block must give the same labels
+        raise RuntimeError(f"block relabelling gave {n} labels, the summary {lookup.size - 1}")
+    return np.asarray(lookup[labels])

@@ -614,3 +614,64 @@ def redistribute_depth(
     result = np.full(h_in.shape, np.nan, dtype=h_in.dtype)
     result[valid] = out
     return result
+
+
+# --- Blockwise form (no caps) for chunked runs ---------------------------------------------
+# Without caps the deposit is λ·tan Sx with λ = V / Σ(tan Sx · A) over sheltered cells, so a
+# chunked run needs only two global sums: :func:`scour_budget` per block, summed, then
+# :func:`apply_redistribution` per block. Same numbers as :func:`redistribute_depth` without
+# caps (up to the order of floating-point summation).
+
+
+def _tan_sx(sx_deg: FloatArray) -> np.ndarray:
+    sx = np.nan_to_num(np.asarray(sx_deg, dtype=np.float64), nan=0.0)
+    return np.tan(np.radians(np.clip(sx, -89.999, 89.999)))
+
+
+def scour_budget(
+    depth_m: FloatArray, sx_deg: FloatArray, strength: float, cell_area_m2: FloatArray
+) -> npt.NDArray[np.float64]:
+    """Block sums for the uncapped redistribution: [scoured volume V (m³), Σ tan Sx · A (m²)].
+
+    .. math:: V = Σ_{Sx<0} \\min(1, k \\tan|Sx|)\\, h A,\\qquad W = Σ_{Sx>0} \\tan(Sx)\\, A
+
+    Args:
+        depth_m: vertical depth h (m), NaN is nodata.
+        sx_deg: Sx (degrees), NaN treated as 0.
+        strength: scour strength k (dimensionless).
+        cell_area_m2: cell area A (m²), same shape.
+    """
+    h = np.asarray(depth_m, dtype=np.float64)
+    valid = np.isfinite(h)
+    tan_sx = _tan_sx(sx_deg)
+    area = np.asarray(cell_area_m2, dtype=np.float64)
+    exposed = valid & (tan_sx < 0) & (h > 0) & (strength > 0)
+    frac = np.minimum(1.0, strength * -tan_sx[exposed])
+    scoured = float(np.sum(frac * h[exposed] * area[exposed]))
+    sheltered = valid & (tan_sx > 0)
+    weight = float(np.sum(tan_sx[sheltered] * area[sheltered]))
+    return np.array([scoured, weight])
+
+
+def apply_redistribution(
+    depth_m: FloatArray,
+    sx_deg: FloatArray,
+    strength: float,
+    gain_per_weight_m: float,
+    has_shelter: bool,
+) -> npt.NDArray[np.float32]:
+    """Uncapped redistribution of one block given the global λ = V/W (m), float32 out.
+
+    Exposed cells lose min(1, k tan|Sx|) of their depth (only if some cell is sheltered,
+    otherwise nothing moves); sheltered cells gain λ tan Sx.
+    """
+    h = np.asarray(depth_m, dtype=np.float64)
+    out = h.copy()
+    if has_shelter:
+        tan_sx = _tan_sx(sx_deg)
+        valid = np.isfinite(h)
+        exposed = valid & (tan_sx < 0) & (h > 0) & (strength > 0)
+        out[exposed] = h[exposed] * (1.0 - np.minimum(1.0, strength * -tan_sx[exposed]))
+        sheltered = valid & (tan_sx > 0)
+        out[sheltered] = h[sheltered] + gain_per_weight_m * tan_sx[sheltered]
+    return out.astype(np.float32)

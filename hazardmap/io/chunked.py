@@ -1,0 +1,64 @@
+"""Chunked (dask) input for DEMs larger than memory: lazy, windowed reads via rioxarray.
+
+The same checks as :func:`hazardmap.io.rasters.read_dem` (CRS, north-up transform,
+plausible elevations), without loading the grid: the elevation range is a dask reduction
+(one streaming pass).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import rasterio
+import rioxarray
+import xarray as xr
+from pyproj import CRS
+
+from hazardmap.exceptions import GridError, InputDataError
+from hazardmap.fields.grid import north_up_transform
+from hazardmap.io.rasters import ELEVATION_RANGE_M
+
+
+def read_dem_chunked(
+    path: Path,
+    chunks: int,
+    crs: str | None = None,
+    band: int | None = None,
+    check_range: bool = True,
+) -> xr.DataArray:
+    """Open a DEM lazily as a float32 dask-backed DataArray with blocks of ``chunks`` cells.
+
+    Raises:
+        InputDataError: missing/unreadable file, multi-band without ``band``, implausible values.
+        GridError: no CRS, rotated or south-up transform.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputDataError(f"DEM {path}: file not found; check the path in the workflow")
+    try:
+        da = rioxarray.open_rasterio(path, chunks={"y": chunks, "x": chunks}, masked=True)
+    except (rasterio.errors.RasterioError, ValueError) as exc:
+        raise InputDataError(f"DEM {path}: not a raster GDAL can read ({exc})") from exc
+    assert isinstance(da, xr.DataArray)
+    if da.sizes.get("band", 1) != 1 and band is None:
+        raise InputDataError(f"DEM {path}: has {da.sizes['band']} bands; set [dem] band = N")
+    da = da.isel(band=(band or 1) - 1, drop=True)
+    north_up_transform(da.rio.transform(), f"DEM {path}")
+    if crs is not None:
+        da = da.rio.write_crs(CRS.from_user_input(crs))
+    elif da.rio.crs is None:
+        raise GridError(f"DEM {path}: has no CRS; give [dem] crs = 'EPSG:xxxx' in the workflow")
+    dem = da.astype(np.float32)
+    if check_range:
+        lo, hi = (float(v) for v in xr.concat([dem.min(), dem.max()], "s").compute().values)
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            raise InputDataError(f"DEM {path}: every cell is nodata")
+        if lo < ELEVATION_RANGE_M[0] or hi > ELEVATION_RANGE_M[1]:
+            raise InputDataError(
+                f"DEM {path}: elevations {lo:.6g}..{hi:.6g} lie outside the plausible range "
+                f"{ELEVATION_RANGE_M[0]:g}..{ELEVATION_RANGE_M[1]:g} m; convert to metres"
+            )
+    dem.name = "elevation"
+    dem.attrs = {"units": "m", "source": str(path)}
+    return dem
