@@ -8,9 +8,12 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
 from hazardmap import __version__
 from hazardmap.exceptions import HazardmapError, OutputError
@@ -162,8 +165,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _raise_interrupt(*_: object) -> NoReturn:
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hazardmap`` console script; returns the exit code."""
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM (e.g. a batch system's kill) cleans up like Ctrl-C: no partial output
+        signal.signal(signal.SIGTERM, _raise_interrupt)
     parser = build_parser()
     args = parser.parse_args(argv)
     level = (

@@ -42,7 +42,13 @@ from hazardmap.fields.hazard import (
 from hazardmap.fields.terrain import ELEVATION_ATTRS
 from hazardmap.fields.weak_layer import temperature_field
 from hazardmap.io.chunked import read_dem_chunked
-from hazardmap.io.rasters import check_depth_values, depth_array, read_dem, read_depth_raster
+from hazardmap.io.rasters import (
+    check_dem_values,
+    check_depth_values,
+    depth_array,
+    read_dem,
+    read_depth_raster,
+)
 from hazardmap.io.staging import check_target
 from hazardmap.kernels import weak_layer as kwl
 from hazardmap.kernels.uncertainty import TRIGGER_PROBABILITY_ATTRS, trigger_probability
@@ -231,6 +237,8 @@ def map_hazard(
         raise InputDataError("no scenarios: give at least one depth")
     params = connectivity or ConnectivityParams()
     crs = grid_crs(dem)
+    if not isinstance(dem.data, dsa.Array):
+        check_dem_values(np.asarray(dem.values), "array passed to map_hazard", check_range=False)
     sizes = cell_sizes(dem)
     terrain = terrain_dataset(dem, sizes)
     inputs = {name: _as_input(v) for name, v in depths.items()}

@@ -22,7 +22,22 @@ from hazardmap.synthetic import KINDS
 
 OutputFormat = Literal["netcdf", "geotiff", "png", "gpkg", "avaframe"]
 FORMATS: tuple[str, ...] = get_args(OutputFormat)
-SCENARIO_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+SCENARIO_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+#: Names a scenario directory may not take: they are the run's own outputs.
+RESERVED_NAMES = frozenset(
+    {
+        "terrain",
+        "changes",
+        "avaframe",
+        "hazard.nc",
+        "summary.json",
+        "comparison.csv",
+        "zones.gpkg",
+        ".hazardmap-output",
+    }
+)
+#: A uniform depth above this (m) is probably centimetres.
+MAX_PLAUSIBLE_DEPTH_M = 20.0
 
 
 @dataclass(frozen=True)
@@ -176,11 +191,11 @@ Check = Callable[[Any], bool]
 
 
 def _positive(v: Any) -> bool:
-    return bool(v > 0)
+    return _finite(v) and bool(v > 0)
 
 
 def _non_negative(v: Any) -> bool:
-    return bool(v >= 0)
+    return _finite(v) and bool(v >= 0)
 
 
 def _angle(v: Any) -> bool:
@@ -256,7 +271,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "trigger_distance": Key((bool,), None, "true or false"),
     },
     "scenario": {
-        "name": Key((str,), lambda v: bool(SCENARIO_NAME.match(v)), "letters, digits, _ . -"),
+        "name": Key((str,), lambda v: bool(SCENARIO_NAME.fullmatch(v)), "letters, digits, _ . -"),
         "depth_m": Key(NUM, _non_negative, "a vertical depth >= 0 m"),
         "depth_raster": PATH,
         "depth_scale": Key(NUM, _non_negative, "a factor >= 0"),
@@ -276,10 +291,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "sweep": {
         "depth_m": Key(
             (list,),
-            lambda v: bool(v) and all(_is_number(d) and d >= 0 for d in v),
+            lambda v: bool(v) and all(_finite(d) and 0 <= d <= 100 for d in v),
             "a non-empty list of depths >= 0 m",
         ),
-        "prefix": Key((str,), lambda v: bool(SCENARIO_NAME.match(v + "0")), "a name prefix"),
+        "prefix": Key((str,), lambda v: bool(SCENARIO_NAME.fullmatch(v + "0")), "a name prefix"),
         "wind": Key((dict,), None, "a table"),
     },
     "compare": {
@@ -517,8 +532,23 @@ def _scenarios(
         raise WorkflowError(f"{source}: give at least one [[scenario]] or a [sweep]")
     out: list[Scenario] = []
     for s, where in tables:
-        if any(o.name == s["name"] for o in out):
-            raise WorkflowError(f"{source}: scenario name {s['name']!r} is used twice")
+        name = str(s["name"])
+        if any(o.name.casefold() == name.casefold() for o in out):
+            raise WorkflowError(
+                f"{source}: scenario name {name!r} is used twice (names are "
+                "directories: they must differ in more than letter case)"
+            )
+        if name.casefold() in RESERVED_NAMES or len(name) > 64:
+            raise WorkflowError(
+                f"{source}: scenario name {name!r} is reserved for the run's own "
+                "outputs (or too long); choose another name"
+            )
+        depth = s.get("depth_m")
+        if depth is not None and depth > MAX_PLAUSIBLE_DEPTH_M:
+            raise WorkflowError(
+                f"{source}: scenario {name!r} depth_m = {depth}; depths are in "
+                f"metres (more than {MAX_PLAUSIBLE_DEPTH_M:g} m: centimetres?)"
+            )
         out.append(_scenario(s, base, source, where, defaults))
     return tuple(out)
 

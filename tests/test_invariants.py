@@ -227,8 +227,6 @@ def test_parse_workflow__every_key_with_every_edge_value() -> None:
         for key in sorted(keys):
             for value in EDGE:
                 data = _mutate(section, key, value)
-                if _known_bug(data):
-                    continue
                 try:
                     wfmod.parse_workflow(data, "<edge>", Path("/nonexistent"))
                 except HazardmapError:
@@ -238,20 +236,11 @@ def test_parse_workflow__every_key_with_every_edge_value() -> None:
     assert not crashes, "\n".join(crashes)
 
 
-def _known_bug(data: dict[str, Any]) -> bool:
-    """Inputs that still crash workflow.py (see docs/errors.md, "known gaps"); drop this once
-    `[sweep] depth_m = [inf]` is refused (sweep_name calls int(inf): OverflowError)."""
-    sweep = data.get("sweep")
-    depths = sweep.get("depth_m") if isinstance(sweep, dict) else None
-    return isinstance(depths, list) and any(isinstance(d, float) and math.isinf(d) for d in depths)
-
-
 @settings(
     max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow]
 )  # fmt: skip
 @given(data=st.one_of(RANDOM_WORKFLOWS, mutated_workflows()))
 def test_parse_workflow__random_mappings_only_raise_workflow_errors(data: dict[str, Any]) -> None:
-    assume(not _known_bug(data))
     try:
         wfmod.parse_workflow(data, "<fuzz>", Path("/nonexistent"))
     except HazardmapError:

@@ -9,15 +9,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import dask
 import numpy as np
 import rasterio
+import rasterio.errors
 import rioxarray
 import xarray as xr
 from pyproj import CRS
+from rasterio._err import CPLE_BaseError
 
 from hazardmap.exceptions import GridError, InputDataError
 from hazardmap.fields.grid import north_up_transform
-from hazardmap.io.rasters import ELEVATION_RANGE_M
+from hazardmap.io.rasters import ELEVATION_RANGE_M, NODATA_SENTINELS, check_geographic_bounds
 
 
 def read_dem_chunked(
@@ -44,21 +47,35 @@ def read_dem_chunked(
     if da.sizes.get("band", 1) != 1 and band is None:
         raise InputDataError(f"DEM {path}: has {da.sizes['band']} bands; set [dem] band = N")
     da = da.isel(band=(band or 1) - 1, drop=True)
-    north_up_transform(da.rio.transform(), f"DEM {path}")
+    transform = north_up_transform(da.rio.transform(), f"DEM {path}")
     if crs is not None:
         da = da.rio.write_crs(CRS.from_user_input(crs))
     elif da.rio.crs is None:
         raise GridError(f"DEM {path}: has no CRS; give [dem] crs = 'EPSG:xxxx' in the workflow")
+    check_geographic_bounds(transform, da.shape, CRS.from_user_input(da.rio.crs), str(path))
     dem = da.astype(np.float32)
-    if check_range:
-        lo, hi = (float(v) for v in xr.concat([dem.min(), dem.max()], "s").compute().values)
-        if not (np.isfinite(lo) and np.isfinite(hi)):
-            raise InputDataError(f"DEM {path}: every cell is nodata")
-        if lo < ELEVATION_RANGE_M[0] or hi > ELEVATION_RANGE_M[1]:
-            raise InputDataError(
-                f"DEM {path}: elevations {lo:.6g}..{hi:.6g} lie outside the plausible range "
-                f"{ELEVATION_RANGE_M[0]:g}..{ELEVATION_RANGE_M[1]:g} m; convert to metres"
-            )
+    sentinels = dem.isin(list(NODATA_SENTINELS)) | (abs(dem) >= 1e30)
+    try:
+        lo, hi, n_sentinel = (
+            float(v) for v in dask.compute(dem.min().data, dem.max().data, sentinels.sum().data)
+        )
+    except (rasterio.errors.RasterioError, CPLE_BaseError) as exc:
+        raise InputDataError(
+            f"DEM {path}: cannot read it ({exc}); the file is truncated or "
+            "corrupt: re-export or re-download it"
+        ) from exc
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        raise InputDataError(f"DEM {path}: every cell is nodata")
+    if n_sentinel:
+        raise InputDataError(
+            f"DEM {path}: {int(n_sentinel)} cells hold a typical nodata value (-9999, -32768, "
+            "±3.4e38) but the file declares none; set it: gdal_edit.py -a_nodata VALUE file"
+        )
+    if check_range and (lo < ELEVATION_RANGE_M[0] or hi > ELEVATION_RANGE_M[1]):
+        raise InputDataError(
+            f"DEM {path}: elevations {lo:.6g}..{hi:.6g} lie outside the plausible range "
+            f"{ELEVATION_RANGE_M[0]:g}..{ELEVATION_RANGE_M[1]:g} m; convert to metres"
+        )
     dem.name = "elevation"
     dem.attrs = {"units": "m", "source": str(path)}
     return dem
