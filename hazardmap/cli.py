@@ -36,7 +36,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from hazardmap.workflow import load_workflow
 
     wf = load_workflow(args.workflow)
-    result = run_workflow(wf, out=args.out, overwrite=args.overwrite or None)
+    result = run_workflow(
+        wf,
+        out=args.out,
+        overwrite=args.overwrite or None,
+        chunks=args.chunks,
+        scheduler=args.scheduler,
+    )
     for name, s in result.summary["scenarios"].items():
         areas = ", ".join(f"{k} {v / 1e4:.2f} ha" for k, v in s["area_m2"].items())
         print(f"{name}: {areas}")
@@ -115,6 +121,18 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("workflow", type=Path, help="workflow TOML file")
     run.add_argument("--out", type=Path, help="output directory (default: [output] dir)")
     run.add_argument("--overwrite", action="store_true", help="replace an existing output")
+    run.add_argument(
+        "--chunks",
+        type=int,
+        metavar="N",
+        help="run chunked on dask in N x N blocks (0: in memory; default: automatic above "
+        "64 million cells)",
+    )
+    run.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on an existing dask.distributed cluster, e.g. tcp://10.0.0.5:8786",
+    )
     run.set_defaults(func=_cmd_run)
 
     val = sub.add_parser(

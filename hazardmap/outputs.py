@@ -229,7 +229,8 @@ def write_run(
     ds = with_changes(ds, list(wf.compare_pairs))
     with staged_directory(out_dir, overwrite) as stage:
         if _is_lazy(ds):
-            chunks = {d: c[0] for d, c in ds.chunks.items() if d in ("y", "x")}
+            # reopen in whole multiples of the NetCDF's own 512-cell chunks (writers._encoding)
+            chunks = {d: -(-c[0] // 512) * 512 for d, c in ds.chunks.items() if d in ("y", "x")}
             nc = stage / ("hazard.nc" if "netcdf" in wf.output.formats else ".hazard.tmp.nc")
             writers.write_netcdf(ds, nc)
             ds = open_result(nc, chunks)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import logging
+import tempfile
 import time
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -42,6 +43,7 @@ from hazardmap.fields.hazard import (
 from hazardmap.fields.terrain import ELEVATION_ATTRS
 from hazardmap.fields.weak_layer import temperature_field
 from hazardmap.io.chunked import read_dem_chunked
+from hazardmap.io.mosaic import build_vrt
 from hazardmap.io.rasters import (
     check_dem_values,
     check_depth_values,
@@ -392,14 +394,17 @@ def load_dem(wf: Workflow, chunks: int | None = None) -> xr.DataArray:
         dem = synthetic_dem(kind, d.size, d.cell_size_m, d.slope_deg, d.aspect_deg)  # type: ignore[arg-type]
         size = choose_chunks(d.size[0] * d.size[1], chunks)
         return dem.chunk({"y": size, "x": size}) if size else dem
-    if d.path is None:  # pragma: no cover - the workflow parser guarantees path or synthetic
+    path = d.path
+    if d.tiles:  # a virtual mosaic (GDAL VRT) of the tiles: one seamless grid
+        path = build_vrt(list(d.tiles), Path(tempfile.mkdtemp(prefix="hazardmap-vrt-")) / "dem.vrt")
+    if path is None:  # pragma: no cover - the workflow parser guarantees path or synthetic
         raise InputDataError("[dem] has neither path nor synthetic")
-    size = choose_chunks(_raster_cells(d.path), chunks)
+    size = choose_chunks(_raster_cells(path), chunks)
     if size:
         return read_dem_chunked(
-            d.path, size, crs=d.crs, band=d.band, check_range=not d.allow_any_elevation
+            path, size, crs=d.crs, band=d.band, check_range=not d.allow_any_elevation
         )
-    return read_dem(d.path, crs=d.crs, band=d.band, check_range=not d.allow_any_elevation)
+    return read_dem(path, crs=d.crs, band=d.band, check_range=not d.allow_any_elevation)
 
 
 def scenario_depth(spec: DepthSpec, dem: xr.DataArray, name: str) -> DepthInput:

@@ -45,6 +45,7 @@ class DemConfig:
     """``[dem]``: a raster path, or a synthetic terrain."""
 
     path: Path | None = None
+    tiles: tuple[Path, ...] = ()
     synthetic: str | None = None
     size: tuple[int, int] = (200, 200)
     cell_size_m: float = 5.0
@@ -237,7 +238,11 @@ WIND = {
 }
 SCHEMA: dict[str, dict[str, Key]] = {
     "dem": {
-        "path": PATH,
+        "path": Key(
+            (str, list),
+            lambda v: bool(v) and (isinstance(v, str) or all(isinstance(p, str) for p in v)),
+            "a raster path, a glob, or a list of tile paths",
+        ),
         "synthetic": Key((str,), lambda v: v in KINDS, f"one of {', '.join(KINDS)}"),
         "size": Key((int, list), None, "an integer or [rows, cols]"),
         "cell_size_m": Key(NUM, _positive, "a cell size > 0 m"),
@@ -366,8 +371,16 @@ def _dem(table: Any, base: Path, source: str) -> DemConfig:
         raise WorkflowError(
             f"{source}: [dem] needs exactly one of path = '...' or synthetic = '...'"
         )
+    tiles: tuple[Path, ...] = ()
+    path = d.get("path")
+    if isinstance(path, list) or (isinstance(path, str) and any(c in path for c in "*?[")):
+        from hazardmap.io.mosaic import expand_tiles
+
+        tiles = tuple(expand_tiles(path, base))
+        path = None
     return DemConfig(
-        path=_resolve(base, d.get("path")),
+        path=_resolve(base, path),
+        tiles=tiles,
         synthetic=d.get("synthetic"),
         size=_size(d.get("size", 200), source),
         cell_size_m=float(d.get("cell_size_m", 5.0)),

@@ -52,7 +52,8 @@ def read_dem_chunked(
         da = da.rio.write_crs(CRS.from_user_input(crs))
     elif da.rio.crs is None:
         raise GridError(f"DEM {path}: has no CRS; give [dem] crs = 'EPSG:xxxx' in the workflow")
-    check_geographic_bounds(transform, da.shape, CRS.from_user_input(da.rio.crs), str(path))
+    shape = (int(da.sizes["y"]), int(da.sizes["x"]))
+    check_geographic_bounds(transform, shape, CRS.from_user_input(da.rio.crs), str(path))
     dem = da.astype(np.float32)
     sentinels = dem.isin(list(NODATA_SENTINELS)) | (abs(dem) >= 1e30)
     try:
