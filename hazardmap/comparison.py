@@ -49,20 +49,25 @@ def _block_sums(
 ) -> dict[str, dict[str, float]]:
     """Partial sums of one block: cells and area per class, triggerable area per octant/band."""
     out: dict[str, dict[str, float]] = {"cells": {}, "area": {}, "aspect": {}, "band": {}}
+    flat_hz = hz.ravel()
+    cells = np.bincount(flat_hz, minlength=256)
+    areas = np.bincount(flat_hz, weights=area.ravel(), minlength=256)
     for k, m in FLAG_MEANINGS.items():
-        mask = hz == k
-        out["cells"][m] = float(mask.sum())
-        out["area"][m] = float((mask * area).sum())
-    trig = hz == HazardClass.TRIGGERABLE
-    octant = aspect_octant(aspect)
-    for i, o in enumerate(OCTANTS):
-        out["aspect"][o] = float((area * (trig & (octant == i))).sum())
-    with np.errstate(invalid="ignore"):
-        band = np.floor(elev / ELEVATION_BAND_M)
-    for b in np.unique(band[trig & np.isfinite(band)]):
-        lo = int(b * ELEVATION_BAND_M)
-        key = f"{lo}-{lo + int(ELEVATION_BAND_M)}"
-        out["band"][key] = float((area * (trig & (band == b))).sum())
+        out["cells"][m] = float(cells[k])
+        out["area"][m] = float(areas[k])
+    trig = (hz == HazardClass.TRIGGERABLE).ravel()
+    t_area = area.ravel()[trig]
+    octant = aspect_octant(aspect).ravel()[trig]
+    by_octant = np.bincount(octant[octant >= 0], weights=t_area[octant >= 0], minlength=8)
+    out["aspect"] = {o: float(by_octant[i]) for i, o in enumerate(OCTANTS)}
+    t_elev = elev.ravel()[trig]
+    ok = np.isfinite(t_elev)
+    band = np.floor(t_elev[ok] / ELEVATION_BAND_M).astype(np.int64)
+    if band.size:
+        sums = np.bincount(band - band.min(), weights=t_area[ok])
+        for i in np.flatnonzero(sums):
+            lo = int((band.min() + i) * ELEVATION_BAND_M)
+            out["band"][f"{lo}-{lo + int(ELEVATION_BAND_M)}"] = float(sums[i])
     return out
 
 

@@ -104,23 +104,41 @@ def _tags(ds: xr.Dataset) -> dict[str, str]:
     return tags
 
 
-def write_geotiffs(ds: xr.Dataset, stage: Path) -> None:
-    """Every layer as GeoTIFF: terrain/, <scenario>/ and changes/."""
+#: GeoTIFFs written by default (``[output] geotiff_layers = "standard"``); every layer is
+#: always in hazard.nc, and ``geotiff_layers = "all"`` writes a GeoTIFF of each. Chosen by
+#: measurement: a float COG costs ~1.1 s per 4096² layer, a class layer ~0.35 s.
+GEOTIFF_TERRAIN_STANDARD = ("slope",)
+GEOTIFF_SCENARIO_STANDARD = (
+    "hazard_class",
+    "triggerable",
+    "remote_trigger",
+    "stress_ratio",
+    "snow_depth",
+    "snow_depth_input",
+    "wind_exposure_sx",
+    "trigger_probability",
+)
+
+
+def write_geotiffs(ds: xr.Dataset, stage: Path, which: str = "standard") -> None:
+    """GeoTIFFs: terrain/, <scenario>/ and changes/ (the standard set, or every layer)."""
     tags = _tags(ds)
     (stage / "terrain").mkdir(exist_ok=True)
-    for name in writers.geotiff_layers(ds, TERRAIN_LAYERS):
+    terrain = TERRAIN_LAYERS if which == "all" else GEOTIFF_TERRAIN_STANDARD
+    for name in writers.geotiff_layers(ds, terrain):
         writers.write_geotiff(ds[name], stage / "terrain" / f"{name}.tif", tags)
-    layers = scenario_layer_names(ds)
+    layers = [
+        n for n in scenario_layer_names(ds) if which == "all" or n in GEOTIFF_SCENARIO_STANDARD
+    ]
     for scen in tqdm(
         [str(s) for s in ds["scenario"].values], desc="GeoTIFF", disable=None, leave=False
     ):
         sdir = stage / scen
         sdir.mkdir(exist_ok=True)
         one = ds.sel(scenario=scen)
+        no_wind = "wind_strength" in one.coords and bool(np.isnan(one["wind_strength"].values))
         for layer in layers:
-            if layer in ("snow_depth_input", "wind_exposure_sx") and np.isnan(
-                one["wind_strength"].values
-            ):
+            if layer in ("snow_depth_input", "wind_exposure_sx") and no_wind:
                 continue  # only wind scenarios get the wind layers
             writers.write_geotiff(one[layer], sdir / f"{layer}.tif", tags)
     if "change" in ds:
@@ -188,7 +206,11 @@ def write_pngs(ds: xr.Dataset, stage: Path) -> None:
 
 
 def write_all(
-    ds: xr.Dataset, formats: tuple[str, ...], stage: Path, summary: dict[str, Any]
+    ds: xr.Dataset,
+    formats: tuple[str, ...],
+    stage: Path,
+    summary: dict[str, Any],
+    geotiff_layers: str = "standard",
 ) -> None:
     """Write every requested format of ``ds`` into ``stage`` (NetCDF first, see write_run)."""
     steps = [f for f in FORMAT_ORDER if f in formats]
@@ -197,7 +219,7 @@ def write_all(
             if not (stage / "hazard.nc").exists():
                 writers.write_netcdf(ds, stage / "hazard.nc")
         elif fmt == "geotiff":
-            write_geotiffs(ds, stage)
+            write_geotiffs(ds, stage, geotiff_layers)
         elif fmt == "png":
             write_pngs(ds, stage)
         elif fmt == "gpkg":
@@ -235,7 +257,7 @@ def write_run(
             writers.write_netcdf(ds, nc)
             ds = open_result(nc, chunks)
         summary = summarise(ds, wf, time.perf_counter() - start)
-        write_all(ds, wf.output.formats, stage, summary)
+        write_all(ds, wf.output.formats, stage, summary, wf.output.geotiff_layers)
         ds.close()
         (stage / ".hazard.tmp.nc").unlink(missing_ok=True)
     return summary

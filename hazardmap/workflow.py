@@ -165,6 +165,7 @@ class OutputConfig:
     formats: tuple[str, ...] = FORMATS
     overwrite: bool = False
     layers: str = "standard"
+    geotiff_layers: str = "standard"
 
 
 @dataclass(frozen=True)
@@ -319,6 +320,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "formats": Key((list,), lambda v: all(f in FORMATS for f in v), f"a list from {FORMATS}"),
         "overwrite": Key((bool,), None, "true or false"),
         "layers": Key((str,), lambda v: v in ("standard", "all"), "'standard' or 'all'"),
+        "geotiff_layers": Key((str,), lambda v: v in ("standard", "all"), "'standard' or 'all'"),
     },
 }
 
@@ -620,6 +622,7 @@ def parse_workflow(
             formats=tuple(dict.fromkeys(out.get("formats", FORMATS))),
             overwrite=bool(out.get("overwrite", False)),
             layers=str(out.get("layers", "standard")),
+            geotiff_layers=str(out.get("geotiff_layers", "standard")),
         ),
         density_kg_m3=float(slab.get("density_kg_m3", 300.0)),
         weak_layer=weak,

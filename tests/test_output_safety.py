@@ -35,7 +35,7 @@ def small_workflow(tmp_path: Path, name: str = "small.toml", size: int = 40) -> 
     path.write_text(
         f'[dem]\nsynthetic = "cone"\nsize = {size}\n'
         '[[scenario]]\nname = "a"\ndepth_m = 0.5\n'
-        '[output]\ndir = "out"\nformats = ["netcdf", "geotiff"]\n'
+        '[output]\ndir = "out"\nformats = ["netcdf", "geotiff"]\ngeotiff_layers = "all"\n'
     )
     return path
 
@@ -337,7 +337,7 @@ def run_holey(tmp_path: Path, dem_path: Path, name: str) -> Path:
         f'[dem]\npath = "{dem_path}"\n'
         '[[scenario]]\nname = "thin"\ndepth_m = 0.2\n'
         '[[scenario]]\nname = "thick"\ndepth_m = 0.8\n'
-        f'[output]\ndir = "{name}"\nformats = ["netcdf", "geotiff"]\n'
+        f'[output]\ndir = "{name}"\nformats = ["netcdf", "geotiff"]\ngeotiff_layers = "all"\n'
     )
     return run_workflow(load_workflow(wf)).out_dir
 

@@ -63,6 +63,7 @@ depth_m = 0.45
 tau_star_pa = 480.0
 [output]
 layers = "all"
+geotiff_layers = "all"
 """
 
 

@@ -50,7 +50,7 @@ log = logging.getLogger(__name__)
 FLOAT_NODATA = -9999.0
 
 #: NetCDF compression (zlib + shuffle; level chosen for speed, see benchmarks/).
-NETCDF_COMPRESSION = {"zlib": True, "complevel": 4, "shuffle": True}
+NETCDF_COMPRESSION = {"zlib": True, "complevel": 1, "shuffle": True}
 
 #: COG creation options (GDAL COG driver): tiles, ZSTD with a predictor (2 for integer,
 #: 3 for float layers, chosen by ``PREDICTOR=YES``), overviews down to one tile.

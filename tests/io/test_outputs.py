@@ -30,6 +30,7 @@ name = "hs60"
 depth_m = 0.60
 [output]
 dir = "out"
+geotiff_layers = "all"
 """
 
 
