@@ -687,11 +687,14 @@ def load_workflow(path: Path | str) -> Workflow:
 
 TEMPLATE = """\
 # hazardmap workflow (TOML). Paths are relative to this file. Units are in the key names.
+# Angles in degrees; snow depths are VERTICAL (h_parallel, as lidar and snow models give).
 
 [dem]
-path = "../data/tirol_wog_5m.tif"   # any raster GDAL reads (GeoTIFF, ESRI ASCII grid, ...)
+path = "../data/tirol_wog_5m.tif"   # any GDAL raster; a list of tiles or a glob ("tiles/*.tif")
+# attribution = "DEM: Land Tirol (CC BY 4.0)"   # recorded in every output
 # crs = "EPSG:31287"                # only if the file has no CRS (or a wrong one)
 # band = 1                          # for multi-band files
+# allow_any_elevation = false       # true: skip the -500..9000 m plausibility check
 # synthetic = "valley"              # instead of path: plane, cone, bowl, valley, ridge
 # size = [200, 300]                 # synthetic grid rows, cols
 # cell_size_m = 5.0
@@ -703,6 +706,17 @@ density_kg_m3 = 300.0               # slab density rho (paper: 300)
 
 [weak_layer]
 tau_star_pa = 480.0                 # critical shear stress tau* (paper calibration: 480 Pa)
+# [weak_layer.kinetics]             # ... or tau* = eta0 sqrt(B Sigma*/(4A)) (eq. 11)
+# eta0_pa_s = 10.0
+# a = 1.0
+# b_per_s2 = 1.35e3
+# [weak_layer.temperature]          # optional, eq. 5: tau*(T) from tau* at T_ref
+# q_ev = 0.5
+# t_ref_k = 263.15
+# t_k = 258.15                      # uniform, or a lapse rate (tau* becomes a raster):
+# t_at_elevation_k = 263.15
+# reference_elevation_m = 2000.0
+# lapse_k_per_m = -0.0065
 
 [connectivity]
 min_depth_m = 0.05                  # continuous weak layer (collapse domain) from this depth
@@ -711,16 +725,49 @@ connectivity = 8                    # 8 or 4 neighbours
 # max_propagation_m = 500.0         # remote triggering only this far (geodesic, through snow)
 # trigger_distance = true           # also write the trigger_distance layer (m)
 
-[[scenario]]                        # vertical snow depth h_parallel, uniform ...
+# [uncertainty]                     # adds trigger_probability = P(tau > tau*)
+# density_sd_kg_m3 = 50.0           # normal slab density (truncated at 0)
+# tau_star_log_sd = 0.2             # lognormal tau*
+
+[[scenario]]                        # a vertical depth: uniform ...
 name = "hs40"
 depth_m = 0.40
 
-# [[scenario]]                      # ... or a raster (reprojected onto the DEM if needed)
+# [[scenario]]                      # ... a raster (reprojected onto the DEM if needed) ...
 # name = "lidar"
 # depth_raster = "depth.tif"
+# depth_scale = 1.0
+
+# [[scenario]]                      # ... an old snowpack plus new snow ...
+# name = "new20"
+# base_raster = "depth.tif"         # or base_depth_m = 0.3
+# new_snow_m = 0.20                 # or new_snow_raster = "new.tif"
+
+# [[scenario]]                      # ... or a depth that grows with elevation
+# name = "elev"
+# depth_m = 0.4
+# reference_elevation_m = 2000.0
+# gradient_m_per_100m = 0.1
+# max_depth_m = 1.5
+# density_kg_m3 = 250.0             # per-scenario overrides: density_kg_m3, tau_star_pa,
+#                                   # [scenario.weak_layer] (as [weak_layer])
+# [scenario.wind]                   # wind loading (mass-conserving redistribution)
+# from_deg = 315.0                  # where the wind comes FROM, clockwise from north
+# dmax_m = 100.0
+# sector_deg = 30.0
+# step_deg = 5.0
+# strength = 1.0                    # scour strength k (dimensionless)
+
+# [sweep]                           # shorthand: scenarios hs20, hs30, ... (uniform depths)
+# depth_m = [0.2, 0.3, 0.4, 0.5]
+
+# [compare]                         # change layers (default: every scenario vs the first)
+# base = "hs40"                     # or pairs = [["hs40", "new20"]]
 
 [output]
 dir = "../out/demo"
-formats = ["netcdf", "geotiff", "png"]
+formats = ["netcdf", "geotiff", "png", "gpkg", "avaframe"]
+# layers = "standard"               # "all": also the weak-layer model layers
+# geotiff_layers = "standard"       # "all": a GeoTIFF of every layer (NetCDF has them all)
 # overwrite = false                 # or hazardmap run --overwrite
 """
