@@ -13,14 +13,8 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
+from hazardmap.io.quicklook import LEGEND_LABELS
 from hazardmap.kernels.classification import CLASS_COLOURS, FLAG_MEANINGS
-
-LABELS = {
-    0: "no collapse domain (no snow)",
-    1: "stable: clots, whumpf only",
-    2: "remote-trigger zone",
-    3: "triggerable (τ > τ*)",
-}
 
 
 def _rgb(k: int) -> tuple[float, float, float]:
@@ -91,7 +85,9 @@ def small_multiples(
         ax.set_title(name, fontsize=10)
         ax.set_xticks([])
         ax.set_yticks([])
-    handles = [Patch(facecolor=_rgb(k), edgecolor="0.3", label=LABELS[k]) for k in FLAG_MEANINGS]
+    handles = [
+        Patch(facecolor=_rgb(k), edgecolor="0.3", label=LEGEND_LABELS[k]) for k in FLAG_MEANINGS
+    ]
     fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0.9 / (panel_h * rows + 0.9), 1, 1))
     fig.savefig(path, format="png")
