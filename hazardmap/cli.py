@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
 import threading
@@ -201,6 +202,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             logging.DEBUG if args.verbose > 1 else logging.INFO if args.verbose else logging.WARNING
         )
     )
+    if args.quiet:
+        os.environ["TQDM_DISABLE"] = "1"  # tqdm reads its defaults from TQDM_* variables
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     try:
         return int(args.func(args))
