@@ -166,6 +166,8 @@ def _decimated(ds: xr.Dataset) -> xr.Dataset:
 def write_pngs(ds: xr.Dataset, stage: Path) -> None:
     """Quicklooks per scenario, and comparison plots when there are several scenarios."""
     # matplotlib is imported only when pictures are asked for (it costs ~0.5 s at start-up)
+    from hazardmap.io.comparison_plots import area_plot, small_multiples
+    from hazardmap.io.quicklook import quicklook, stress_ratio_map
 
     small = _decimated(ds)
     sizes = cell_sizes(small)
