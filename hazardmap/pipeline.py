@@ -255,7 +255,10 @@ def map_hazard(
             inputs.items(), desc="scenarios", unit="scenario", disable=None, leave=False
         )
     ]
-    scen = xr.concat(per_scenario, dim="scenario", combine_attrs="override")
+    if len(per_scenario) == 1:  # no copy of every layer for a single scenario
+        scen = per_scenario[0].expand_dims("scenario")
+    else:
+        scen = xr.concat(per_scenario, dim="scenario", combine_attrs="override")
     scen = scen.assign_coords(scenario=("scenario", np.array(list(inputs), dtype=object)))
     scen["scenario"].attrs = {"long_name": "snow-depth scenario name"}
     scen = scen.assign_coords(_scenario_coords(scen, inputs, density_kg_m3, tau_star_pa))

@@ -67,7 +67,7 @@ def components_with_trigger(
     if n == 0:
         return np.zeros(domain.shape, dtype=bool)
     hit = np.zeros(n + 1, dtype=bool)
-    hit[np.unique(labels[trig])] = True
+    hit[labels[trig]] = True  # fancy assignment: repeated labels are harmless
     hit[0] = False
     return hit[labels]
 

@@ -8,10 +8,13 @@ thickness h = h_∥ cos α. The weak-layer shear stress of eq. 13 is
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
 from hazardmap.constants import G_M_S2
+from hazardmap.kernels.blocks import by_strips
 
 FloatArray = npt.NDArray[np.floating]
 ArrayOrFloat = FloatArray | float
@@ -29,8 +32,14 @@ def slab_thickness(depth_m: ArrayOrFloat, slope_deg: ArrayOrFloat) -> FloatArray
     Returns:
         Slope-normal thickness h (m), float32.
     """
-    alpha = np.radians(np.asarray(slope_deg, dtype=np.float32))
-    return (np.asarray(depth_m, dtype=np.float32) * np.cos(alpha)).astype(np.float32)
+    depth, slope = np.asarray(depth_m, np.float32), np.asarray(slope_deg, np.float32)
+    if depth.ndim == 2 and depth.shape == slope.shape:
+        return by_strips(_thickness, depth, slope)
+    return _thickness(depth, slope)
+
+
+def _thickness(depth: FloatArray, slope: FloatArray) -> FloatArray:
+    return (depth * np.cos(np.radians(slope))).astype(np.float32)
 
 
 def shear_stress(
@@ -48,10 +57,16 @@ def shear_stress(
     Returns:
         Shear stress τ (Pa), float32.
     """
-    two_alpha = np.radians(2.0 * np.asarray(slope_deg, dtype=np.float32))
-    rho_g_h = np.asarray(density_kg_m3, dtype=np.float32) * np.float32(G_M_S2)
-    rho_g_h = rho_g_h * np.asarray(depth_m, dtype=np.float32)
-    return (np.float32(0.5) * rho_g_h * np.sin(two_alpha)).astype(np.float32)
+    depth, slope = np.asarray(depth_m, np.float32), np.asarray(slope_deg, np.float32)
+    rho = np.float32(density_kg_m3) if np.ndim(density_kg_m3) == 0 else None
+    if rho is not None and depth.ndim == 2 and depth.shape == slope.shape:
+        return by_strips(lambda h, a: _tau(h, a, rho), depth, slope)
+    return _tau(depth, slope, np.asarray(density_kg_m3, np.float32))
+
+
+def _tau(depth: FloatArray, slope: FloatArray, rho: Any) -> FloatArray:
+    half_rho_g = np.float32(0.5) * rho * np.float32(G_M_S2)
+    return (half_rho_g * depth * np.sin(np.radians(np.float32(2.0) * slope))).astype(np.float32)
 
 
 def stress_ratio(tau_pa: ArrayOrFloat, tau_star_pa: ArrayOrFloat) -> FloatArray:
@@ -67,6 +82,8 @@ def stress_ratio(tau_pa: ArrayOrFloat, tau_star_pa: ArrayOrFloat) -> FloatArray:
     Returns:
         τ/τ*, float32.
     """
-    return (np.asarray(tau_pa, dtype=np.float32) / np.asarray(tau_star_pa, np.float32)).astype(
-        np.float32
-    )
+    tau = np.asarray(tau_pa, np.float32)
+    star = np.asarray(tau_star_pa, np.float32)
+    if tau.ndim == 2 and star.ndim == 0:
+        return by_strips(lambda t: t / star, tau)
+    return (tau / star).astype(np.float32)

@@ -18,6 +18,8 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from hazardmap.kernels.blocks import STRIP_ROWS, by_strips
+
 FloatArray = npt.NDArray[np.floating]
 Spacing = float | npt.NDArray[np.floating]
 EdgeMode = Literal["extrapolate", "nan"]
@@ -66,15 +68,12 @@ def horn_gradient_padded(
     Returns:
         (gx, gy) toward east and north (m/m), float32, shape (ny, nx).
     """
-    row_term = (zp[:, 2:] - zp[:, :-2]) / (2.0 * dx_padded_m).astype(np.float32)
-    gx = (row_term[:-2] + 2.0 * row_term[1:-1] + row_term[2:]) / np.float32(4.0)
-    dzy = zp[:-2, :] - zp[2:, :]
-    gy = (dzy[:, :-2] + 2.0 * dzy[:, 1:-1] + dzy[:, 2:]) / (8.0 * dy_m).astype(np.float32)
-    # The stencil gives the centre weight 0: a nodata centre must still give nodata.
-    centre_nan = np.isnan(zp[1:-1, 1:-1])
-    gx[centre_nan] = np.nan
-    gy[centre_nan] = np.nan
-    ny, nx = gx.shape
+    ny, nx = zp.shape[0] - 2, zp.shape[1] - 2
+    gx = np.empty((ny, nx), np.float32)
+    gy = np.empty((ny, nx), np.float32)
+    for r0 in range(0, ny, STRIP_ROWS):
+        r1 = min(ny, r0 + STRIP_ROWS)
+        _horn_strip(zp[r0 : r1 + 2], dx_padded_m[r0 : r1 + 2], dy_m[r0:r1], gx[r0:r1], gy[r0:r1])
     for (top, left), is_outer in zip(
         ((True, True), (True, False), (False, True), (False, False)), outer_corners, strict=True
     ):
@@ -88,6 +87,24 @@ def horn_gradient_padded(
 
 
 _ROW_WEIGHTS = np.array([1.0, 2.0, 1.0])
+
+
+def _horn_strip(
+    zp: FloatArray,
+    dxp: npt.NDArray[np.float64],
+    dy: npt.NDArray[np.float64],
+    gx: FloatArray,
+    gy: FloatArray,
+) -> None:
+    """Horn gradient of one padded strip (rows r0−1 … r1) into ``gx``, ``gy`` (rows r0 … r1−1)."""
+    row_term = (zp[:, 2:] - zp[:, :-2]) / (2.0 * dxp).astype(np.float32)
+    gx[:] = (row_term[:-2] + 2.0 * row_term[1:-1] + row_term[2:]) / np.float32(4.0)
+    dzy = zp[:-2, :] - zp[2:, :]
+    gy[:] = (dzy[:, :-2] + 2.0 * dzy[:, 1:-1] + dzy[:, 2:]) / (8.0 * dy).astype(np.float32)
+    # The stencil gives the centre weight 0: a nodata centre must still give nodata.
+    centre_nan = np.isnan(zp[1:-1, 1:-1])
+    gx[centre_nan] = np.nan
+    gy[centre_nan] = np.nan
 
 
 def _gdal_corner_window(window: FloatArray, left: bool) -> npt.NDArray[np.float64]:
@@ -155,8 +172,12 @@ def slope(
 
 
 def slope_from_gradient(gx: FloatArray, gy: FloatArray) -> FloatArray:
-    """Slope (degrees) from gradient components (m/m): α = atan |∇z|."""
-    return np.degrees(np.arctan(np.hypot(gx, gy))).astype(np.float32, copy=False)
+    """Slope (degrees) from gradient components (m/m): α = atan |∇z| (by row strips)."""
+    return by_strips(_slope_deg, gx, gy)
+
+
+def _slope_deg(gx: FloatArray, gy: FloatArray) -> FloatArray:
+    return np.degrees(np.arctan(np.hypot(gx, gy)))
 
 
 def aspect(
@@ -183,11 +204,14 @@ def aspect(
 
 def aspect_from_gradient(gx: FloatArray, gy: FloatArray) -> FloatArray:
     """Aspect (degrees clockwise from north, NaN where flat) from gradient components (m/m)."""
+    return by_strips(_aspect_deg, gx, gy)
+
+
+def _aspect_deg(gx: FloatArray, gy: FloatArray) -> FloatArray:
     az = np.degrees(np.arctan2(-gx, -gy))
-    az = np.where(az < 0, az + 360.0, az)
-    az = np.where(az >= 360.0, az - 360.0, az)
-    az = np.where((gx == 0) & (gy == 0), np.nan, az)
-    return az.astype(np.float32, copy=False)
+    az = np.where(az < 0, az + np.float32(360.0), az)
+    az = np.where(az >= 360.0, az - np.float32(360.0), az)
+    return np.where((gx == 0) & (gy == 0), np.float32(np.nan), az)
 
 
 def hillshade(
