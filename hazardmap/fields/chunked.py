@@ -29,6 +29,8 @@ from hazardmap.kernels import connectivity as kconn
 from hazardmap.kernels import wind as kw
 
 FLAG_LAYERS = ("triggerable", "remote_trigger", "hazard_class")
+#: Placeholder cell sizes for blocks: only the geodesic distance uses them (not chunked).
+_NO_DISTANCE = CellSizes(np.ones(1), np.ones(1))
 
 
 def _tau_star_args(tau_star_pa: float | xr.DataArray) -> tuple[list[Any], bool]:
@@ -115,7 +117,7 @@ def scenario_arrays_dask(
             density_kg_m3,
             tau_of(rest),
             params,
-            CellSizes(np.ones(1), np.ones(1)),
+            _NO_DISTANCE,  # cell sizes serve only trigger_distance, refused above
             layers,
             connected=cb,
         )
