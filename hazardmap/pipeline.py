@@ -370,6 +370,9 @@ def _georeference(ds: xr.Dataset, dem: xr.DataArray, crs: Any) -> xr.Dataset:
 
 #: Above this many cells a run is chunked (dask) unless told otherwise (``chunks=0``).
 AUTO_CHUNK_CELLS = 64_000_000
+#: Temporary directories of VRT mosaics made in this process.
+_VRT_DIRS: list[tempfile.TemporaryDirectory[str]] = []
+
 #: Block size (cells per side) of automatically chunked runs.
 AUTO_CHUNK_SIZE = 4096
 
@@ -399,7 +402,9 @@ def load_dem(wf: Workflow, chunks: int | None = None) -> xr.DataArray:
         return dem.chunk({"y": size, "x": size}) if size else dem
     path = d.path
     if d.tiles:  # a virtual mosaic (GDAL VRT) of the tiles: one seamless grid
-        path = build_vrt(list(d.tiles), Path(tempfile.mkdtemp(prefix="hazardmap-vrt-")) / "dem.vrt")
+        vrt_dir = tempfile.TemporaryDirectory(prefix="hazardmap-vrt-")
+        _VRT_DIRS.append(vrt_dir)  # kept while the (possibly lazy) DEM reads it; removed at exit
+        path = build_vrt(list(d.tiles), Path(vrt_dir.name) / "dem.vrt")
     if path is None:  # pragma: no cover - the workflow parser guarantees path or synthetic
         raise InputDataError("[dem] has neither path nor synthetic")
     size = choose_chunks(_raster_cells(path), chunks)
