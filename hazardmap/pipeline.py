@@ -374,7 +374,7 @@ AUTO_CHUNK_CELLS = 64_000_000
 _VRT_DIRS: list[tempfile.TemporaryDirectory[str]] = []
 
 #: Block size (cells per side) of automatically chunked runs.
-AUTO_CHUNK_SIZE = 4096
+AUTO_CHUNK_SIZE = 2048
 
 
 def choose_chunks(n_cells: int, chunks: int | None) -> int | None:
