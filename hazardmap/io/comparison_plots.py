@@ -66,7 +66,8 @@ def small_multiples(
     ny, nx = shade.shape
     panel_w = 3.2
     panel_h = panel_w * ny / nx
-    fig = Figure(figsize=(panel_w * cols, panel_h * rows + 0.9), dpi=110)
+    height = (panel_h + 0.35) * rows + 0.6  # title band per panel, legend band at the foot
+    fig = Figure(figsize=(panel_w * cols, height), dpi=110)
     FigureCanvasAgg(fig)
     cmap = ListedColormap([_rgb(k) for k in (0, 1, 2, 3)])
     for i, (name, hz) in enumerate(classes.items()):
@@ -89,5 +90,5 @@ def small_multiples(
         Patch(facecolor=_rgb(k), edgecolor="0.3", label=LEGEND_LABELS[k]) for k in FLAG_MEANINGS
     ]
     fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.9 / (panel_h * rows + 0.9), 1, 1))
+    fig.tight_layout(rect=(0, 0.6 / height, 1, 1), h_pad=1.2)
     fig.savefig(path, format="png")
