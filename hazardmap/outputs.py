@@ -214,6 +214,7 @@ def write_all(
     stage: Path,
     summary: dict[str, Any],
     geotiff_layers: str = "standard",
+    codec: str = "zlib",
 ) -> None:
     """Write every requested format of ``ds`` into ``stage`` (NetCDF first, see write_run)."""
     steps = [f for f in FORMAT_ORDER if f in formats]
@@ -222,7 +223,7 @@ def write_all(
     netcdf: Future[None] | None = None
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="netcdf") as pool:
         if "netcdf" in steps and not (stage / "hazard.nc").exists():
-            netcdf = pool.submit(writers.write_netcdf, ds, stage / "hazard.nc")
+            netcdf = pool.submit(writers.write_netcdf, ds, stage / "hazard.nc", codec)
         _write_formats(ds, [f for f in steps if f != "netcdf"], stage, geotiff_layers)
         if netcdf is not None:
             netcdf.result()
@@ -266,10 +267,17 @@ def write_run(
             # reopen in whole multiples of the NetCDF's own 512-cell chunks (writers._encoding)
             chunks = {d: -(-c[0] // 512) * 512 for d, c in ds.chunks.items() if d in ("y", "x")}
             nc = stage / ("hazard.nc" if "netcdf" in wf.output.formats else ".hazard.tmp.nc")
-            writers.write_netcdf(ds, nc)
+            writers.write_netcdf(ds, nc, wf.output.netcdf_compression)
             ds = open_result(nc, chunks)
         summary = summarise(ds, wf, time.perf_counter() - start)
-        write_all(ds, wf.output.formats, stage, summary, wf.output.geotiff_layers)
+        write_all(
+            ds,
+            wf.output.formats,
+            stage,
+            summary,
+            wf.output.geotiff_layers,
+            wf.output.netcdf_compression,
+        )
         ds.close()
         (stage / ".hazard.tmp.nc").unlink(missing_ok=True)
     return summary

@@ -166,6 +166,7 @@ class OutputConfig:
     overwrite: bool = False
     layers: str = "standard"
     geotiff_layers: str = "standard"
+    netcdf_compression: str = "zlib"
 
 
 @dataclass(frozen=True)
@@ -321,6 +322,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "overwrite": Key((bool,), None, "true or false"),
         "layers": Key((str,), lambda v: v in ("standard", "all"), "'standard' or 'all'"),
         "geotiff_layers": Key((str,), lambda v: v in ("standard", "all"), "'standard' or 'all'"),
+        "netcdf_compression": Key(
+            (str,), lambda v: v in ("zlib", "zstd", "none"), "'zlib', 'zstd' or 'none'"
+        ),
     },
 }
 
@@ -623,6 +627,7 @@ def parse_workflow(
             overwrite=bool(out.get("overwrite", False)),
             layers=str(out.get("layers", "standard")),
             geotiff_layers=str(out.get("geotiff_layers", "standard")),
+            netcdf_compression=str(out.get("netcdf_compression", "zlib")),
         ),
         density_kg_m3=float(slab.get("density_kg_m3", 300.0)),
         weak_layer=weak,
@@ -769,5 +774,7 @@ dir = "../out/demo"
 formats = ["netcdf", "geotiff", "png", "gpkg", "avaframe"]
 # layers = "standard"               # "all": also the weak-layer model layers
 # geotiff_layers = "standard"       # "all": a GeoTIFF of every layer (NetCDF has them all)
+# netcdf_compression = "zlib"       # "zstd": 6x faster to write, but GDAL/QGIS without
+#                                   # HDF5's zstd plugin cannot read it; "none"
 # overwrite = false                 # or hazardmap run --overwrite
 """

@@ -52,6 +52,16 @@ FLOAT_NODATA = -9999.0
 #: NetCDF compression (zlib + shuffle; level chosen for speed, see benchmarks/).
 NETCDF_COMPRESSION = {"zlib": True, "complevel": 1, "shuffle": True}
 
+#: NetCDF codecs (``[output] netcdf_compression``), measured on a 4096² float32 layer:
+#: zlib level 1 + shuffle 1.04 s (readable by every netCDF/GDAL/QGIS; the default);
+#: zstd level 1 + shuffle 0.17 s, 45 % larger, but only readers with HDF5's zstd filter
+#: plugin can open it (system GDAL 3.6 / QGIS usually cannot); none: fastest, largest.
+NETCDF_CODECS: dict[str, dict[str, Any]] = {
+    "zlib": NETCDF_COMPRESSION,
+    "zstd": {"compression": "zstd", "complevel": 1, "shuffle": True},
+    "none": {},
+}
+
 #: COG creation options (GDAL COG driver): tiles, ZSTD with a predictor (2 for integer,
 #: 3 for float layers, chosen by ``PREDICTOR=YES``), overviews down to one tile.
 COG_OPTIONS: dict[str, Any] = {
@@ -82,8 +92,8 @@ __all__ = [
 # --------------------------------------------------------------------------- NetCDF
 
 
-def _encoding(da: xr.DataArray) -> dict[str, Any]:
-    enc: dict[str, Any] = dict(NETCDF_COMPRESSION)
+def _encoding(da: xr.DataArray, codec: str = "zlib") -> dict[str, Any]:
+    enc: dict[str, Any] = dict(NETCDF_CODECS[codec])
     if is_categorical(da):
         enc.update(dtype="int16", _FillValue=np.int16(FLAG_NODATA))
     elif np.issubdtype(da.dtype, np.floating):
@@ -98,7 +108,7 @@ def _encoding(da: xr.DataArray) -> dict[str, Any]:
     return enc
 
 
-def cf_dataset(ds: xr.Dataset) -> tuple[xr.Dataset, dict[str, dict[str, Any]]]:
+def cf_dataset(ds: xr.Dataset, codec: str = "zlib") -> tuple[xr.Dataset, dict[str, dict[str, Any]]]:
     """The Dataset as written to NetCDF (a shallow copy) and its encoding, CF-1.8 clean.
 
     - categorical layers: ``short`` with ``_FillValue`` 255 and ``flag_values`` of the same
@@ -115,7 +125,7 @@ def cf_dataset(ds: xr.Dataset) -> tuple[xr.Dataset, dict[str, dict[str, Any]]]:
         "history",
         f"{datetime.now(UTC).strftime('%Y-%m-%dT%H:%M:%SZ')} written by hazardmap {__version__}",
     )
-    encoding = {str(n): _encoding(da) for n, da in out.data_vars.items()}
+    encoding = {str(n): _encoding(da, codec) for n, da in out.data_vars.items()}
     for name, coord in out.coords.items():
         if name in ("x", "y"):
             encoding[str(name)] = {"_FillValue": None}
@@ -126,9 +136,16 @@ def cf_dataset(ds: xr.Dataset) -> tuple[xr.Dataset, dict[str, dict[str, Any]]]:
     return out, encoding
 
 
-def write_netcdf(ds: xr.Dataset, path: Path) -> None:
-    """Write the hazard Dataset as CF-1.8 NetCDF-4 (GDAL/QGIS georeference every variable)."""
-    out, encoding = cf_dataset(ds)
+def write_netcdf(ds: xr.Dataset, path: Path, codec: str = "zlib") -> None:
+    """Write the hazard Dataset as CF-1.8 NetCDF-4 (GDAL/QGIS georeference every variable).
+
+    Args:
+        ds: the hazard Dataset.
+        path: the ``.nc`` to write.
+        codec: ``"zlib"`` (default, every reader), ``"zstd"`` or ``"none"``; see
+            :data:`NETCDF_CODECS`.
+    """
+    out, encoding = cf_dataset(ds, codec)
     out.to_netcdf(path, engine="netcdf4", format="NETCDF4", encoding=encoding)
 
 

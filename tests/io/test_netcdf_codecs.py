@@ -1,0 +1,27 @@
+"""NetCDF codecs: zlib (default, every reader), zstd (fast, needs HDF5's zstd plugin), none."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import netCDF4
+import numpy as np
+import pytest
+
+from hazardmap.io.writers import write_netcdf
+from hazardmap.pipeline import map_hazard
+from hazardmap.synthetic import synthetic_dem
+
+
+@pytest.mark.parametrize(("codec", "flag"), [("zlib", "zlib"), ("zstd", "zstd"), ("none", None)])
+def test_netcdf_codec__written_as_asked_and_values_kept(
+    codec: str, flag: str | None, tmp_path: Path
+) -> None:
+    ds = map_hazard(synthetic_dem("valley", shape=(40, 60)), {"a": 0.5})
+    path = tmp_path / f"{codec}.nc"
+    write_netcdf(ds, path, codec)
+    with netCDF4.Dataset(path) as nc:
+        filters = nc["slope"].filters()
+        active = [k for k in ("zlib", "zstd") if filters.get(k)]
+        assert active == ([flag] if flag else [])
+        np.testing.assert_array_equal(np.ma.filled(nc["slope"][:], np.nan), ds["slope"].values)
