@@ -175,7 +175,7 @@ def test_output__netcdf_runtime_error_on_full_disk_is_output_error(
 ) -> None:
     """netCDF4 reports a full disk as RuntimeError('NetCDF: HDF error'), without errno."""
 
-    def hdf_error(ds: object, path: Path) -> None:
+    def hdf_error(ds: object, path: Path, *args: object) -> None:
         raise RuntimeError("NetCDF: HDF error")
 
     monkeypatch.setattr("hazardmap.io.writers.write_netcdf", hdf_error)
