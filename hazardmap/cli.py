@@ -13,6 +13,7 @@ import signal
 import sys
 import threading
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import NoReturn
 
@@ -37,6 +38,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from hazardmap.workflow import load_workflow
 
     wf = load_workflow(args.workflow)
+    if args.memory_gb is not None:
+        wf = replace(wf, output=replace(wf.output, memory_gb=args.memory_gb))
     result = run_workflow(
         wf,
         out=args.out,
@@ -128,6 +131,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="run chunked on dask in N x N blocks (0: in memory; default: automatic above "
         "64 million cells)",
+    )
+    run.add_argument(
+        "--memory-gb",
+        type=float,
+        metavar="GB",
+        help="memory budget: run chunked when the in-memory run would need more",
     )
     run.add_argument(
         "--scheduler",

@@ -40,6 +40,7 @@ from hazardmap.fields.grid import cell_sizes, grid_crs
 from hazardmap.fields.terrain import TERRAIN_LAYERS
 from hazardmap.io import writers
 from hazardmap.io.avaframe import write_avaframe
+from hazardmap.io.mosaic import cut_to_tiles
 from hazardmap.io.staging import staged_directory
 from hazardmap.io.vector import write_zones_gpkg
 from hazardmap.workflow import Workflow, resolved_workflow, scenario_parameters
@@ -278,9 +279,18 @@ def write_run(
             wf.output.geotiff_layers,
             wf.output.netcdf_compression,
         )
+        if wf.output.per_tile and wf.dem.tiles and "geotiff" in wf.output.formats:
+            write_per_tile(stage, list(wf.dem.tiles))
         ds.close()
         (stage / ".hazard.tmp.nc").unlink(missing_ok=True)
     return summary
+
+
+def write_per_tile(stage: Path, tiles: list[Path]) -> None:
+    """Cut every GeoTIFF of the run back to the input tiles: ``tiles/<dir>/<layer>/<tile>.tif``."""
+    for tif in sorted(p for p in stage.rglob("*.tif") if "tiles" not in p.relative_to(stage).parts):
+        rel = tif.relative_to(stage).with_suffix("")
+        cut_to_tiles(tif, tiles, stage / "tiles" / rel)
 
 
 def open_result(path: Path, chunks: dict[str, int] | None = None) -> xr.Dataset:

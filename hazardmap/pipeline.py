@@ -377,10 +377,29 @@ _VRT_DIRS: list[tempfile.TemporaryDirectory[str]] = []
 AUTO_CHUNK_SIZE = 2048
 
 
-def choose_chunks(n_cells: int, chunks: int | None) -> int | None:
-    """Block size of a run: given (0 = in memory), automatic above a size, or None."""
+#: Measured peak memory of an in-memory run (bytes per cell): ~35 + ~25 per scenario
+#: (55 B/cell at 8192² with one scenario, benchmarks/README.md).
+BYTES_PER_CELL_BASE = 35
+BYTES_PER_CELL_PER_SCENARIO = 25
+
+
+def choose_chunks(
+    n_cells: int, chunks: int | None, memory_gb: float | None = None, n_scenarios: int = 1
+) -> int | None:
+    """Block size of a run: given (0 = in memory); else chunked when the estimated in-memory
+    footprint exceeds ``memory_gb`` (GiB), or above :data:`AUTO_CHUNK_CELLS` cells."""
     if chunks is not None:
         return chunks or None
+    if memory_gb is not None:
+        need = n_cells * (BYTES_PER_CELL_BASE + BYTES_PER_CELL_PER_SCENARIO * n_scenarios)
+        chunked = need > memory_gb * 2**30
+        if chunked:
+            log.info(
+                "in memory this run would need ~%.1f GiB > budget %.1f GiB: chunked",
+                need / 2**30,
+                memory_gb,
+            )
+        return AUTO_CHUNK_SIZE if chunked else None
     return AUTO_CHUNK_SIZE if n_cells > AUTO_CHUNK_CELLS else None
 
 
@@ -395,10 +414,11 @@ def _raster_cells(path: Path) -> int:
 def load_dem(wf: Workflow, chunks: int | None = None) -> xr.DataArray:
     """The workflow's DEM (raster file or synthetic), dask-backed in blocks when chunked."""
     d = wf.dem
+    budget = (wf.output.memory_gb, len(wf.scenarios))
     if d.synthetic is not None:
         kind = d.synthetic
         dem = synthetic_dem(kind, d.size, d.cell_size_m, d.slope_deg, d.aspect_deg)  # type: ignore[arg-type]
-        size = choose_chunks(d.size[0] * d.size[1], chunks)
+        size = choose_chunks(d.size[0] * d.size[1], chunks, *budget)
         return dem.chunk({"y": size, "x": size}) if size else dem
     path = d.path
     if d.tiles:  # a virtual mosaic (GDAL VRT) of the tiles: one seamless grid
@@ -407,7 +427,7 @@ def load_dem(wf: Workflow, chunks: int | None = None) -> xr.DataArray:
         path = build_vrt(list(d.tiles), Path(vrt_dir.name) / "dem.vrt")
     if path is None:  # pragma: no cover - the workflow parser guarantees path or synthetic
         raise InputDataError("[dem] has neither path nor synthetic")
-    size = choose_chunks(_raster_cells(path), chunks)
+    size = choose_chunks(_raster_cells(path), chunks, *budget)
     if size:
         return read_dem_chunked(
             path, size, crs=d.crs, band=d.band, check_range=not d.allow_any_elevation

@@ -167,6 +167,8 @@ class OutputConfig:
     layers: str = "standard"
     geotiff_layers: str = "standard"
     netcdf_compression: str = "zlib"
+    per_tile: bool = False
+    memory_gb: float | None = None
 
 
 @dataclass(frozen=True)
@@ -322,6 +324,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "overwrite": Key((bool,), None, "true or false"),
         "layers": Key((str,), lambda v: v in ("standard", "all"), "'standard' or 'all'"),
         "geotiff_layers": Key((str,), lambda v: v in ("standard", "all"), "'standard' or 'all'"),
+        "per_tile": Key((bool,), None, "true or false"),
+        "memory_gb": Key(NUM, _positive, "a memory budget > 0 GiB"),
         "netcdf_compression": Key(
             (str,), lambda v: v in ("zlib", "zstd", "none"), "'zlib', 'zstd' or 'none'"
         ),
@@ -628,6 +632,8 @@ def parse_workflow(
             layers=str(out.get("layers", "standard")),
             geotiff_layers=str(out.get("geotiff_layers", "standard")),
             netcdf_compression=str(out.get("netcdf_compression", "zlib")),
+            per_tile=bool(out.get("per_tile", False)),
+            memory_gb=None if "memory_gb" not in out else float(out["memory_gb"]),
         ),
         density_kg_m3=float(slab.get("density_kg_m3", 300.0)),
         weak_layer=weak,
@@ -774,6 +780,8 @@ dir = "../out/demo"
 formats = ["netcdf", "geotiff", "png", "gpkg", "avaframe"]
 # layers = "standard"               # "all": also the weak-layer model layers
 # geotiff_layers = "standard"       # "all": a GeoTIFF of every layer (NetCDF has them all)
+# per_tile = false                  # tiled DEM: also cut every GeoTIFF back per input tile
+# memory_gb = 8.0                   # run chunked (dask) when the in-memory run would need more
 # netcdf_compression = "zlib"       # "zstd": 6x faster to write, but GDAL/QGIS without
 #                                   # HDF5's zstd plugin cannot read it; "none"
 # overwrite = false                 # or hazardmap run --overwrite

@@ -173,3 +173,65 @@ formats = ["netcdf"]
     got = open_result(res.out_dir / "hazard.nc")
     np.testing.assert_array_equal(got["hazard_class"].values[0], whole["hazard_class"].values[0])
     np.testing.assert_allclose(got["slope"].values, whole["slope"].values, rtol=1e-6)
+
+
+def test_memory_budget__larger_dem_runs_chunked_and_equal(
+    write_workflow: Callable[..., Path], tmp_path: Path
+) -> None:
+    from hazardmap.pipeline import load_dem
+
+    text = """
+[dem]
+synthetic = "valley"
+size = [300, 400]
+[[scenario]]
+name = "hs50"
+depth_m = 0.5
+[output]
+dir = "res"
+formats = ["netcdf"]
+memory_gb = 0.001
+"""
+    wf = load_workflow(write_workflow(text))
+    # 120 000 cells x 60 B > 1 MiB budget: chunked; without the budget: in memory
+    assert isinstance(load_dem(wf).data, dsa.Array)
+    wf_mem = load_workflow(write_workflow(text.replace("memory_gb = 0.001", ""), "mem.toml"))
+    assert not isinstance(load_dem(wf_mem).data, dsa.Array)
+    a = open_result(run_workflow(wf, out=tmp_path / "budget").out_dir / "hazard.nc")
+    b = open_result(run_workflow(wf_mem, out=tmp_path / "mem").out_dir / "hazard.nc")
+    np.testing.assert_array_equal(a["hazard_class"].values, b["hazard_class"].values)
+
+
+def test_tiles__outputs_cut_back_per_tile(
+    write_workflow: Callable[..., Path], tmp_path: Path
+) -> None:
+    with rasterio.open(BUNDLED_DEM) as src:
+        profile, data = src.profile, src.read(1)
+        for j, (c0, c1) in enumerate(((0, 250), (250, src.width))):
+            win = rasterio.windows.Window(c0, 0, c1 - c0, src.height)
+            p = dict(profile, width=c1 - c0, transform=src.window_transform(win))
+            with rasterio.open(tmp_path / f"t{j}.tif", "w", **p) as dst:
+                dst.write(data[:, c0:c1], 1)
+    wf = load_workflow(
+        write_workflow(f"""
+[dem]
+path = ["{tmp_path}/t0.tif", "{tmp_path}/t1.tif"]
+[[scenario]]
+name = "hs40"
+depth_m = 0.4
+[output]
+dir = "res"
+formats = ["geotiff"]
+per_tile = true
+""")
+    )
+    out = run_workflow(wf, out=tmp_path / "tiled").out_dir
+    with rasterio.open(out / "hs40" / "hazard_class.tif") as whole:
+        mosaic = whole.read(1)
+    for j, c0 in enumerate((0, 250)):
+        with (
+            rasterio.open(out / "tiles" / "hs40" / "hazard_class" / f"t{j}.tif") as tile,
+            rasterio.open(tmp_path / f"t{j}.tif") as dem_tile,
+        ):
+            assert tile.transform == dem_tile.transform and tile.shape == dem_tile.shape
+            np.testing.assert_array_equal(tile.read(1), mosaic[:, c0 : c0 + tile.width])
