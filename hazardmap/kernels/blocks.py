@@ -1,4 +1,4 @@
-"""Row-strip evaluation of elementwise kernels on large grids.
+"""Shared helpers of the grid kernels: per-row cell sizes and row-strip evaluation.
 
 Full-grid float temporaries of a large array cost page faults and cache misses (fresh memory
 for every intermediate); evaluating an elementwise kernel on strips of rows keeps its
@@ -30,3 +30,25 @@ def by_strips(
         r1 = r0 + STRIP_ROWS
         out[r0:r1] = fn(*(a[r0:r1] for a in arrays))
     return out
+
+
+Spacing = float | npt.NDArray[np.floating]
+
+
+def per_row_spacing(spacing: Spacing, ny: int, name: str) -> npt.NDArray[np.float64]:
+    """A cell size (m) as a (ny,) float64 array (one value per row), checking shape and sign.
+
+    Raises:
+        ValueError: not a float or one value per row, or not finite and positive.
+    """
+    arr = np.asarray(spacing, dtype=np.float64)
+    if arr.ndim == 0:
+        arr = np.full(ny, float(arr))
+    if arr.shape != (ny,):
+        raise ValueError(
+            f"{name} must be a float or a 1-D array with one value per row ({ny}), "
+            f"got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(f"{name} must be finite and positive (metres), got {arr.min()!r}")
+    return arr

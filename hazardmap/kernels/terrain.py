@@ -18,7 +18,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from hazardmap.kernels.blocks import STRIP_ROWS, by_strips
+from hazardmap.kernels.blocks import STRIP_ROWS, by_strips, per_row_spacing
 
 FloatArray = npt.NDArray[np.floating]
 Spacing = float | npt.NDArray[np.floating]
@@ -26,20 +26,6 @@ EdgeMode = Literal["extrapolate", "nan"]
 
 #: Halo (cells) the 3×3 Horn stencil needs on each side of a block.
 HORN_HALO = 1
-
-
-def _per_row(spacing: Spacing, ny: int, name: str) -> npt.NDArray[np.float64]:
-    """Return ``spacing`` as a (ny, 1) float64 column, checking shape and sign."""
-    arr = np.asarray(spacing, dtype=np.float64)
-    if arr.ndim == 0:
-        arr = np.full(ny, float(arr))
-    if arr.shape != (ny,):
-        raise ValueError(
-            f"{name} must be a float or have one value per row ({ny}), got {arr.shape}"
-        )
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise ValueError(f"{name} must be finite and positive (metres)")
-    return arr.reshape(ny, 1)
 
 
 def _pad(z: FloatArray, edges: EdgeMode) -> FloatArray:
@@ -145,8 +131,8 @@ def horn_gradient(
         (gx, gy): gradient toward east and toward north (m/m), float32, shape of ``z``.
     """
     ny = z.shape[0]
-    dx = _per_row(dx_m, ny, "dx_m")
-    dy = _per_row(dy_m, ny, "dy_m")
+    dx = per_row_spacing(dx_m, ny, "dx_m").reshape(ny, 1)
+    dy = per_row_spacing(dy_m, ny, "dy_m").reshape(ny, 1)
     zp = _pad(np.asarray(z, dtype=np.float32), edges)
     corners = (edges == "extrapolate",) * 4
     return horn_gradient_padded(zp, np.pad(dx, ((1, 1), (0, 0)), mode="edge"), dy, corners)

@@ -87,6 +87,8 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
+from hazardmap.kernels.blocks import per_row_spacing
+
 logger = logging.getLogger(__name__)
 
 FloatArray = npt.NDArray[np.floating]
@@ -110,21 +112,6 @@ _STRIP_CELLS: Final = 1 << 16
 
 
 # --------------------------------------------------------------------------- grid input
-
-
-def _per_row(spacing: Spacing, ny: int, name: str) -> npt.NDArray[np.float64]:
-    """Return ``spacing`` (m) as a (ny,) float64 array, checking shape and sign."""
-    arr = np.asarray(spacing, dtype=np.float64)
-    if arr.ndim == 0:
-        arr = np.full(ny, float(arr))
-    if arr.shape != (ny,):
-        raise ValueError(
-            f"{name} must be a float or a 1-D array with one value per row ({ny}), "
-            f"got shape {arr.shape}"
-        )
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise ValueError(f"{name} must be finite and positive (metres), got {arr.min()!r}")
-    return arr
 
 
 def _check_ray_params(dmax_m: float, sector_deg: float, step_deg: float) -> None:
@@ -416,8 +403,8 @@ def upwind_slope_sx(
         raise ValueError(f"from_deg must be a finite angle in degrees, got {from_deg!r}")
     _check_ray_params(dmax_m, sector_deg, step_deg)
     ny, nx = z.shape
-    dx = _per_row(dx_m, ny, "dx_m")
-    dy = _per_row(dy_m, ny, "dy_m")
+    dx = per_row_spacing(dx_m, ny, "dx_m")
+    dy = per_row_spacing(dy_m, ny, "dy_m")
     halo = halo_cells(dmax_m, dx, dy)
     zp = np.full((ny + 2 * halo, nx + 2 * halo), np.nan, dtype=np.float32)
     inner = zp[halo : halo + ny, halo : halo + nx]
