@@ -37,13 +37,9 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from hazardmap.kernels.blocks import as_float
+
 FloatArray = npt.NDArray[np.floating[Any]]
-
-
-def _as_float(x: npt.ArrayLike) -> FloatArray:
-    """``x`` as a floating array (float32 and float64 kept, anything else float64)."""
-    arr = np.asarray(x)
-    return arr if arr.dtype.kind == "f" else arr.astype(np.float64)
 
 
 BoolArray = npt.NDArray[np.bool_]
@@ -77,8 +73,8 @@ def torus_volume(lambda_m: npt.ArrayLike, r_m: npt.ArrayLike) -> FloatArray:
     Returns:
         Ω (m³).
     """
-    lam = _as_float(lambda_m)
-    r = _as_float(r_m)
+    lam = as_float(lambda_m)
+    r = as_float(r_m)
     return 0.25 * np.pi**2 * (lam - r) ** 2 * (lam + r)
 
 
@@ -94,8 +90,8 @@ def torus_volume_derivative(lambda_m: npt.ArrayLike, r_m: npt.ArrayLike) -> Floa
     Returns:
         dΩ/dr (m²).
     """
-    lam = _as_float(lambda_m)
-    r = _as_float(r_m)
+    lam = as_float(lambda_m)
+    r = as_float(r_m)
     return -0.25 * np.pi**2 * (lam - r) * (lam + 3.0 * r)
 
 
@@ -124,9 +120,9 @@ def energy_derivative(
         dW/dr (J/m); negative for every ``0 ≤ r < Λ``.
     """
     k = _storage_factor(storage)
-    tau = _as_float(tau_pa)
-    elastic = k * tau * tau / (2.0 * _as_float(e_pa)) * torus_volume_derivative(lambda_m, r_m)
-    return elastic - 2.0 * np.pi * _as_float(gamma_j_m2) * _as_float(r_m)
+    tau = as_float(tau_pa)
+    elastic = k * tau * tau / (2.0 * as_float(e_pa)) * torus_volume_derivative(lambda_m, r_m)
+    return elastic - 2.0 * np.pi * as_float(gamma_j_m2) * as_float(r_m)
 
 
 def griffith_length(
@@ -148,9 +144,9 @@ def griffith_length(
     Returns:
         K (m).
     """
-    tau = _as_float(tau_pa)
+    tau = as_float(tau_pa)
     k = _storage_factor(storage)
-    return 8.0 * _as_float(e_pa) * _as_float(gamma_j_m2) / (k * np.pi * tau * tau)
+    return 8.0 * as_float(e_pa) * as_float(gamma_j_m2) / (k * np.pi * tau * tau)
 
 
 def critical_radius(
@@ -177,9 +173,9 @@ def critical_radius(
     Returns:
         r* (m), ``≥ Λ``.
     """
-    lam = _as_float(lambda_m)
+    lam = as_float(lambda_m)
     k = griffith_length(tau_pa, e_pa, gamma_j_m2, storage)
-    s = _as_float(np.hypot(lam + k, np.sqrt(3.0) * lam))
+    s = as_float(np.hypot(lam + k, np.sqrt(3.0) * lam))
     return lam + (k + k * (k + 2.0 * lam) / (s + 2.0 * lam)) / 3.0
 
 
@@ -194,7 +190,7 @@ def critical_radius_lower_bound(lambda_m: npt.ArrayLike) -> FloatArray:
     Returns:
         r0* (m), equal to Λ.
     """
-    lam = _as_float(lambda_m)
+    lam = as_float(lambda_m)
     return (lam + np.sqrt(4.0 * lam * lam)) / 3.0
 
 
@@ -223,5 +219,5 @@ def ring_is_stable(
         Boolean array, True where stable.
     """
     r_star = critical_radius(lambda_m, tau_pa, e_pa, gamma_j_m2, storage)
-    stable: BoolArray = np.asarray(_as_float(r_m) <= r_star)
+    stable: BoolArray = np.asarray(as_float(r_m) <= r_star)
     return stable

@@ -52,3 +52,9 @@ def per_row_spacing(spacing: Spacing, ny: int, name: str) -> npt.NDArray[np.floa
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise ValueError(f"{name} must be finite and positive (metres), got {arr.min()!r}")
     return arr
+
+
+def as_float(x: npt.ArrayLike) -> npt.NDArray[np.floating]:
+    """``x`` as a floating array (float32 and float64 kept, anything else float64)."""
+    arr = np.asarray(x)
+    return arr if arr.dtype.kind == "f" else arr.astype(np.float64)

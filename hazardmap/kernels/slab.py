@@ -20,14 +20,9 @@ import numpy as np
 import numpy.typing as npt
 
 from hazardmap.constants import G_M_S2 as _G_M_S2
+from hazardmap.kernels.blocks import as_float
 
 FloatArray = npt.NDArray[np.floating[Any]]
-
-
-def _as_float(x: npt.ArrayLike) -> FloatArray:
-    """``x`` as a floating array (float32 and float64 kept, anything else float64)."""
-    arr = np.asarray(x)
-    return arr if arr.dtype.kind == "f" else arr.astype(np.float64)
 
 
 #: Gravitational acceleration (m/s²), the package's one value (``hazardmap.constants``):
@@ -53,7 +48,7 @@ def collapse_driving_force(
     Returns:
         Work of the slab weight per m² of weak layer on collapse (J/m²).
     """
-    return _as_float(density_kg_m3) * G_M_S2 * _as_float(depth_m) * _as_float(wl_thickness_m)
+    return as_float(density_kg_m3) * G_M_S2 * as_float(depth_m) * as_float(wl_thickness_m)
 
 
 def critical_depth(
@@ -76,8 +71,8 @@ def critical_depth(
         h_crit, vertical depth (m); +inf outside the open interval (0°, 90°), NaN for NaN
         slope.
     """
-    alpha = _as_float(slope_deg)
-    num = 2.0 * _as_float(tau_star_pa) / (_as_float(density_kg_m3) * G_M_S2)
+    alpha = as_float(slope_deg)
+    num = 2.0 * as_float(tau_star_pa) / (as_float(density_kg_m3) * G_M_S2)
     s2a = np.sin(np.radians(2.0 * alpha))
     inside = (alpha > 0.0) & (alpha < 90.0)
     num, s2a, inside = np.broadcast_arrays(num, s2a, inside)
@@ -106,8 +101,8 @@ def slope_window(
         (alpha_min_deg, alpha_max_deg), slope angles (degrees); NaN where the window is
         empty or an input is NaN.
     """
-    h = _as_float(depth_m)
-    h45 = 2.0 * _as_float(tau_star_pa) / (_as_float(density_kg_m3) * G_M_S2)
+    h = as_float(depth_m)
+    h45 = 2.0 * as_float(tau_star_pa) / (as_float(density_kg_m3) * G_M_S2)
     h, h45 = np.broadcast_arrays(h, h45)
     ratio = np.full(h.shape, np.nan, dtype=np.result_type(h, h45, 1.0))
     np.divide(h45, h, out=ratio, where=(h >= h45) & (h > 0.0))

@@ -33,13 +33,9 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import brentq
 
+from hazardmap.kernels.blocks import as_float
+
 FloatArray = npt.NDArray[np.floating[Any]]
-
-
-def _as_float(x: npt.ArrayLike) -> FloatArray:
-    """``x`` as a floating array (float32 and float64 kept, anything else float64)."""
-    arr = np.asarray(x)
-    return arr if arr.dtype.kind == "f" else arr.astype(np.float64)
 
 
 #: Solid percolation threshold of randomly packed spheres, the upper limit of validity of
@@ -74,7 +70,7 @@ def einstein_factor(n_c: npt.ArrayLike) -> FloatArray:
     Returns:
         f = η/η0 (dimensionless); diverges at N_C = 1/2.
     """
-    n = _as_float(n_c)
+    n = as_float(n_c)
     return (1.0 + 0.5 * n) / (1.0 - 2.0 * n)
 
 
@@ -90,7 +86,7 @@ def einstein_viscosity(n_c: npt.ArrayLike, eta0_pa_s: npt.ArrayLike) -> FloatArr
     Returns:
         η (Pa·s).
     """
-    return _as_float(eta0_pa_s) * einstein_factor(n_c)
+    return as_float(eta0_pa_s) * einstein_factor(n_c)
 
 
 def interface_fraction(n_c: npt.ArrayLike) -> FloatArray:
@@ -105,7 +101,7 @@ def interface_fraction(n_c: npt.ArrayLike) -> FloatArray:
         N_i (dimensionless). Note that eq. (2) gives ``N_i + N_C > 1`` for ``N_C ≳ 0.104``,
         inside the model's stated domain ``N_C < N_P``; the paper does not comment on it.
     """
-    n = _as_float(n_c)
+    n = as_float(n_c)
     return 4.0 * np.cbrt(n * n)
 
 
@@ -122,7 +118,7 @@ def liquid_fraction(n_c: npt.ArrayLike) -> FloatArray:
         The paper's "more than 93 % liquid" at N_C* counts interface grains as liquid
         (``1 − N_C*``); eq. (1) gives about 21 % free grains there.
     """
-    n = _as_float(n_c)
+    n = as_float(n_c)
     return 1.0 - n - interface_fraction(n)
 
 
@@ -143,8 +139,8 @@ def psi(n_c: npt.ArrayLike, sigma: npt.ArrayLike) -> FloatArray:
     Returns:
         ψ (dimensionless), broadcast over the arguments.
     """
-    n = _as_float(n_c)
-    s = _as_float(sigma)
+    n = as_float(n_c)
+    s = as_float(sigma)
     f = einstein_factor(n)
     n23 = np.cbrt(n * n)
     return n23 * (2.0 * f - s / f) + 0.5 * (1.0 - n) * f
@@ -163,11 +159,11 @@ def dpsi_dnc(n_c: npt.ArrayLike, sigma: npt.ArrayLike) -> FloatArray:
     Returns:
         ∂ψ/∂N_C (dimensionless).
     """
-    n = _as_float(n_c)
-    s = _as_float(sigma)
+    n = as_float(n_c)
+    s = as_float(sigma)
     f = einstein_factor(n)
     fp = 2.5 / (1.0 - 2.0 * n) ** 2
-    n13 = _as_float(np.cbrt(n))
+    n13 = as_float(np.cbrt(n))
     return (
         (2.0 / 3.0) / n13 * (2.0 * f - s / f)
         + n13 * n13 * fp * (2.0 + s / (f * f))
@@ -194,10 +190,10 @@ def cluster_rate_strain(
     Returns:
         dN_C/dt (1/s).
     """
-    n = _as_float(n_c)
-    g = _as_float(strain_rate_per_s)
+    n = as_float(n_c)
+    g = as_float(strain_rate_per_s)
     n23 = np.cbrt(n * n)
-    return -4.0 * _as_float(a) * g * n23 + _as_float(b_per_s2) / g * (0.5 * (1.0 - n) + 2.0 * n23)
+    return -4.0 * as_float(a) * g * n23 + as_float(b_per_s2) / g * (0.5 * (1.0 - n) + 2.0 * n23)
 
 
 def cluster_rate_stress(
@@ -228,12 +224,12 @@ def cluster_rate_stress(
     Returns:
         dN_C/dt (1/s).
     """
-    n = _as_float(n_c)
-    t_over_eta = _as_float(tau_pa) / _as_float(eta0_pa_s)
+    n = as_float(n_c)
+    t_over_eta = as_float(tau_pa) / as_float(eta0_pa_s)
     f = einstein_factor(n)
     n23 = np.cbrt(n * n)
-    erosion = -4.0 * _as_float(a) * t_over_eta * n23 / f
-    rebonding = _as_float(b_per_s2) / t_over_eta * f * (0.5 * (1.0 - n) + 2.0 * n23)
+    erosion = -4.0 * as_float(a) * t_over_eta * n23 / f
+    rebonding = as_float(b_per_s2) / t_over_eta * f * (0.5 * (1.0 - n) + 2.0 * n23)
     return erosion + rebonding
 
 
@@ -256,8 +252,8 @@ def sigma(
     Returns:
         Σ (dimensionless).
     """
-    t_over_eta = _as_float(tau_pa) / _as_float(eta0_pa_s)
-    return 4.0 * _as_float(a) / _as_float(b_per_s2) * t_over_eta * t_over_eta
+    t_over_eta = as_float(tau_pa) / as_float(eta0_pa_s)
+    return 4.0 * as_float(a) / as_float(b_per_s2) * t_over_eta * t_over_eta
 
 
 def fixed_point_sigma(n_c: npt.ArrayLike) -> FloatArray:
@@ -272,7 +268,7 @@ def fixed_point_sigma(n_c: npt.ArrayLike) -> FloatArray:
     Returns:
         Σ_0 (dimensionless); +∞ at N_C = 0 and at N_C = 1/2, minimum Σ* at N_C*.
     """
-    n = _as_float(n_c)
+    n = as_float(n_c)
     f = einstein_factor(n)
     return f * f * (2.0 + 0.5 * (1.0 - n) / np.cbrt(n * n))
 
@@ -432,7 +428,7 @@ def fixed_points(sigma: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
         (n_a, n_r), each the shape of ``sigma``; float32 if ``sigma`` is float32, float64
         otherwise (dimensionless).
     """
-    s = _as_float(sigma)
+    s = as_float(sigma)
     out_dtype = np.float32 if s.dtype == np.float32 else np.float64
     flat = s.astype(np.float64, copy=False).ravel()
     tab = _fixed_point_table()
@@ -455,7 +451,7 @@ def sigma_from_stress_ratio(ratio: npt.ArrayLike) -> FloatArray:
     Returns:
         Σ (dimensionless), with the computed Σ* of :func:`sigma_star`.
     """
-    r = _as_float(ratio)
+    r = as_float(ratio)
     return sigma_star().sigma_star * (r * r)
 
 
@@ -477,8 +473,8 @@ def trigger_sensitivity(n_r: npt.ArrayLike) -> FloatArray:
     Returns:
         S in [0, 1] (dimensionless), NaN where ``n_r`` is NaN.
     """
-    r = _as_float(n_r)
-    return _as_float(np.clip(r / N_P, 0.0, 1.0))
+    r = as_float(n_r)
+    return as_float(np.clip(r / N_P, 0.0, 1.0))
 
 
 def critical_stress(
@@ -497,7 +493,7 @@ def critical_stress(
         τ* (Pa), with the computed Σ* of :func:`sigma_star`.
     """
     s_star = sigma_star().sigma_star
-    return _as_float(eta0_pa_s) * np.sqrt(_as_float(b_per_s2) * s_star / (4.0 * _as_float(a)))
+    return as_float(eta0_pa_s) * np.sqrt(as_float(b_per_s2) * s_star / (4.0 * as_float(a)))
 
 
 def kinetic_rate(
@@ -519,8 +515,8 @@ def kinetic_rate(
     Returns:
         B(T) (1/s²).
     """
-    inv = 1.0 / _as_float(t_k) - 1.0 / _as_float(t_ref_k)
-    return _as_float(b_ref_per_s2) * _as_float(np.exp(-_as_float(q_ev) / BOLTZMANN_EV_PER_K * inv))
+    inv = 1.0 / as_float(t_k) - 1.0 / as_float(t_ref_k)
+    return as_float(b_ref_per_s2) * as_float(np.exp(-as_float(q_ev) / BOLTZMANN_EV_PER_K * inv))
 
 
 def critical_stress_at_temperature(
@@ -544,6 +540,6 @@ def critical_stress_at_temperature(
     Returns:
         τ*(T) (Pa).
     """
-    inv = 1.0 / _as_float(t_k) - 1.0 / _as_float(t_ref_k)
-    factor = _as_float(np.exp(-0.5 * _as_float(q_ev) / BOLTZMANN_EV_PER_K * inv))
-    return _as_float(tau_star_ref_pa) * factor
+    inv = 1.0 / as_float(t_k) - 1.0 / as_float(t_ref_k)
+    factor = as_float(np.exp(-0.5 * as_float(q_ev) / BOLTZMANN_EV_PER_K * inv))
+    return as_float(tau_star_ref_pa) * factor
