@@ -22,15 +22,19 @@ them label variables, CF §6.1; the checker only skips its monotonicity test on 
 
 from __future__ import annotations
 
+import gc
 import json
 import logging
+import os
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+import dask
 import dask.array as dsa
+import netCDF4
 import numpy as np
 import numpy.typing as npt
 import rasterio
@@ -146,7 +150,52 @@ def write_netcdf(ds: xr.Dataset, path: Path, codec: str = "zlib") -> None:
             :data:`NETCDF_CODECS`.
     """
     out, encoding = cf_dataset(ds, codec)
-    out.to_netcdf(path, engine="netcdf4", format="NETCDF4", encoding=encoding)
+    lazy = [n for n, v in out.data_vars.items() if isinstance(v.data, dsa.Array)]
+    if not lazy:
+        out.to_netcdf(path, engine="netcdf4", format="NETCDF4", encoding=encoding)
+        return
+    _write_netcdf_blocks(out, encoding, path, [str(n) for n in lazy])
+
+
+def _write_netcdf_blocks(
+    out: xr.Dataset, encoding: dict[str, dict[str, Any]], path: Path, lazy: list[str]
+) -> None:
+    """Write a dask-backed Dataset block by block: memory bounded by a few blocks.
+
+    xarray creates the file (dimensions, coordinates, attributes, CF encoding) without
+    computing the data; then each group of blocks (one per core) is computed once for all
+    variables and written into place with netCDF4. One dask graph for the whole file would
+    let shared intermediates (terrain blocks feeding every layer) pile up in memory.
+    """
+    structure = out.to_netcdf(
+        path, engine="netcdf4", format="NETCDF4", encoding=encoding, compute=False
+    )
+    del structure  # the file is complete but for the lazy data, written below
+    gc.collect()  # closes xarray's handle on the file
+    rows = np.cumsum((0, *out.chunks["y"]))
+    cols = np.cumsum((0, *out.chunks["x"]))
+    blocks = [
+        (slice(int(rows[i]), int(rows[i + 1])), slice(int(cols[j]), int(cols[j + 1])))
+        for i in range(len(rows) - 1)
+        for j in range(len(cols) - 1)
+    ]
+    group = max(1, os.cpu_count() or 1)
+    with netCDF4.Dataset(path, "a") as nc:
+        for k in range(0, len(blocks), group):
+            part = blocks[k : k + group]
+            values = dask.compute(*[out[n].data[..., rs, cs] for rs, cs in part for n in lazy])
+            for b, (rs, cs) in enumerate(part):
+                for v, name in enumerate(lazy):
+                    block = np.asarray(values[b * len(lazy) + v])
+                    nc[name][..., rs, cs] = _netcdf_values(block, is_categorical(out[name]))
+
+
+def _netcdf_values(block: npt.NDArray[Any], categorical: bool) -> Any:
+    """A block as netCDF4 writes it (auto-masking on): classes as int16 (255 stays the fill
+    value), floats masked where not finite (written as the variable's _FillValue)."""
+    if categorical:
+        return block.astype(np.int16)
+    return np.ma.masked_invalid(block.astype(np.float32))
 
 
 # --------------------------------------------------------------------------- GeoTIFF
