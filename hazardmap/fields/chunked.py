@@ -15,6 +15,7 @@ Not available on this path (a clear error says so): the geodesic ``trigger_dista
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import dask
@@ -40,6 +41,19 @@ def _tau_star_args(tau_star_pa: float | xr.DataArray) -> tuple[list[Any], bool]:
     return [], False
 
 
+def compute_in_groups(tasks: list[Any], group: int | None = None) -> list[Any]:
+    """``dask.compute`` of many independent block tasks, a few at a time (one per core).
+
+    One compute over every block lets dask's scheduler read input blocks far ahead of their
+    consumers (the whole DEM can end up in memory); a group per core bounds memory.
+    """
+    size = group or max(1, os.cpu_count() or 1)
+    out: list[Any] = []
+    for k in range(0, len(tasks), size):
+        out.extend(dask.compute(*tasks[k : k + size]))
+    return out
+
+
 def components_with_trigger_dask(
     domain: dsa.Array, trig: dsa.Array, connectivity: kconn.Connectivity
 ) -> dsa.Array:
@@ -57,7 +71,7 @@ def components_with_trigger_dask(
         for i in range(shape[0])
         for j in range(shape[1])
     ]
-    flat = dask.compute(*tasks)
+    flat = compute_in_groups(tasks)
     summaries = [list(flat[i * shape[1] : (i + 1) * shape[1]]) for i in range(shape[0])]
     lookup = kconn.merge_block_summaries(summaries, connectivity)
 

@@ -19,8 +19,18 @@ from pyproj import CRS
 from rasterio._err import CPLE_BaseError
 
 from hazardmap.exceptions import GridError, InputDataError
+from hazardmap.fields.chunked import compute_in_groups
 from hazardmap.fields.grid import north_up_transform
 from hazardmap.io.rasters import ELEVATION_RANGE_M, NODATA_SENTINELS, check_geographic_bounds
+
+
+def _block_stats(block: np.ndarray) -> tuple[float, float, float]:
+    """Min, max and count of undeclared-nodata sentinels of one DEM block (NaN if empty)."""
+    finite = block[np.isfinite(block)]
+    sentinel = np.isin(block, NODATA_SENTINELS) | (np.abs(block) >= 1e30)
+    if finite.size == 0:
+        return np.nan, np.nan, float(sentinel.sum())
+    return float(finite.min()), float(finite.max()), float(sentinel.sum())
 
 
 def read_dem_chunked(
@@ -55,11 +65,16 @@ def read_dem_chunked(
     shape = (int(da.sizes["y"]), int(da.sizes["x"]))
     check_geographic_bounds(transform, shape, CRS.from_user_input(da.rio.crs), str(path))
     dem = da.astype(np.float32)
-    sentinels = dem.isin(list(NODATA_SENTINELS)) | (abs(dem) >= 1e30)
     try:
-        lo, hi, n_sentinel = (
-            float(v) for v in dask.compute(dem.min().data, dem.max().data, sentinels.sum().data)
+        stats = np.array(
+            compute_in_groups(
+                [dask.delayed(_block_stats)(b) for b in dem.data.to_delayed().ravel()]
+            )
         )
+        ok = np.isfinite(stats[:, 0])
+        lo = float(stats[ok, 0].min()) if ok.any() else np.nan
+        hi = float(stats[ok, 1].max()) if ok.any() else np.nan
+        n_sentinel = float(stats[:, 2].sum())
     except (rasterio.errors.RasterioError, CPLE_BaseError) as exc:
         raise InputDataError(
             f"DEM {path}: cannot read it ({exc}); the file is truncated or "
