@@ -235,3 +235,15 @@ per_tile = true
         ):
             assert tile.transform == dem_tile.transform and tile.shape == dem_tile.shape
             np.testing.assert_array_equal(tile.read(1), mosaic[:, c0 : c0 + tile.width])
+
+
+def test_chunked_map_stays_lazy_until_written(make_dem: Callable[..., xr.DataArray]) -> None:
+    # a computed (numpy) layer inside a chunked run would hold the whole grid in memory
+    from hazardmap.pipeline import _depth_on_grid
+
+    dem = make_dem("valley", shape=(64, 96)).chunk({"y": 32, "x": 32})
+    # the uniform depth once went through np.asarray (computed: a full grid in memory)
+    assert isinstance(_depth_on_grid(0.5, dem, "a").data, dsa.Array)
+    ds = map_hazard(dem, {"a": 0.5, "w": ScenarioInput(0.3, wind=WindSpec(from_deg=270.0))})
+    eager = [n for n, v in ds.data_vars.items() if not isinstance(v.data, dsa.Array)]
+    assert eager == []

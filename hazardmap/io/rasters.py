@@ -26,7 +26,9 @@ from __future__ import annotations
 import logging
 import os
 from pathlib import Path
+from typing import Any
 
+import dask.array as dsa
 import numpy as np
 import numpy.typing as npt
 import rasterio
@@ -382,9 +384,14 @@ def check_depth_values(depth: npt.NDArray[np.floating], source: str) -> None:
         )
 
 
-def depth_array(values: npt.NDArray[np.floating], dem: xr.DataArray, source: str) -> xr.DataArray:
-    """Wrap depth values on the DEM grid as a DataArray with CF attributes."""
-    da = dem.copy(data=np.asarray(values, dtype=np.float32))
+def depth_array(values: Any, dem: xr.DataArray, source: str) -> xr.DataArray:
+    """Wrap depth values (numpy, or dask kept lazy) on the DEM grid with CF attributes."""
+    data = (
+        values.astype(np.float32)
+        if isinstance(values, dsa.Array)
+        else np.asarray(values, dtype=np.float32)
+    )
+    da = dem.copy(data=data)
     da.name = "snow_depth"
     da.attrs = {"units": "m", "long_name": "vertical snow depth h_parallel", "source": source}
     return da
