@@ -25,7 +25,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from hazardmap import pipeline
 from hazardmap.kernels import slab, stress, weak_layer
+from hazardmap.workflow import Kinetics, TemperatureSpec, WeakLayerSpec
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -48,24 +50,6 @@ FIG3_NAME = "fig3_stress.png"
 
 
 @dataclass(frozen=True)
-class Kinetics:
-    """Kinetic constants of eq. (11): η0 (Pa·s), A (dimensionless), B at T_ref (1/s²)."""
-
-    eta0_pa_s: float
-    a: float
-    b_per_s2: float
-
-
-@dataclass(frozen=True)
-class Temperature:
-    """Arrhenius shift of eq. (5): Q (eV), reference and target temperature (K)."""
-
-    q_ev: float
-    t_ref_k: float
-    t_k: float
-
-
-@dataclass(frozen=True)
 class ModelSettings:
     """Resolved inputs of the model report.
 
@@ -80,27 +64,24 @@ class ModelSettings:
 
     tau_star_pa: float = DEFAULT_TAU_STAR_PA
     kinetics: Kinetics | None = None
-    temperature: Temperature | None = None
+    temperature: TemperatureSpec | None = None
     density_kg_m3: float = DEFAULT_DENSITY_KG_M3
     depth_m: float | None = None
     slope_deg: float | None = None
 
 
+def _weak_layer(settings: ModelSettings) -> WeakLayerSpec:
+    return WeakLayerSpec(settings.tau_star_pa, settings.kinetics, settings.temperature)
+
+
 def reference_critical_stress(settings: ModelSettings) -> float:
     """τ* at the reference temperature (Pa): given, or η0 √(B Σ*/(4A)) (§3.3, eq. 11)."""
-    k = settings.kinetics
-    if k is None:
-        return settings.tau_star_pa
-    return float(weak_layer.critical_stress(k.eta0_pa_s, k.a, k.b_per_s2))
+    return pipeline.reference_critical_stress(_weak_layer(settings))
 
 
 def effective_critical_stress(settings: ModelSettings) -> float:
     """τ* at the target temperature if one is given, else at the reference (Pa), eq. (5)."""
-    tau_ref = reference_critical_stress(settings)
-    t = settings.temperature
-    if t is None:
-        return tau_ref
-    return float(weak_layer.critical_stress_at_temperature(tau_ref, t.q_ev, t.t_ref_k, t.t_k))
+    return pipeline.uniform_critical_stress(_weak_layer(settings))
 
 
 def _fold_lines() -> list[str]:
@@ -389,7 +370,7 @@ def settings_from_args(args: argparse.Namespace) -> ModelSettings:
     return ModelSettings(
         tau_star_pa=tau,
         kinetics=Kinetics(args.eta0_pa_s, args.a, args.b_per_s2) if has_kin else None,
-        temperature=Temperature(args.q_ev, args.t_ref_k, args.t_k) if has_temp else None,
+        temperature=TemperatureSpec(args.q_ev, args.t_ref_k, args.t_k) if has_temp else None,
         density_kg_m3=args.density_kg_m3,
         depth_m=args.depth_m,
         slope_deg=args.slope_deg,

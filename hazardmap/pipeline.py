@@ -466,20 +466,29 @@ def scenario_depth(spec: DepthSpec, dem: xr.DataArray, name: str) -> DepthInput:
     return depth_array(np.where(np.isfinite(dem.values), values, np.nan), dem, spec.describe())
 
 
+def reference_critical_stress(spec: WeakLayerSpec) -> float:
+    """τ* at the reference temperature (Pa): given, or η0 √(B Σ*/(4A)) (§3.3, eq. 11)."""
+    k = spec.kinetics
+    if k is None:
+        return spec.tau_star_pa
+    return float(kwl.critical_stress(k.eta0_pa_s, k.a, k.b_per_s2))
+
+
+def uniform_critical_stress(spec: WeakLayerSpec) -> float:
+    """τ* (Pa) without a lapse rate: at the uniform temperature ``t_k`` if given (eq. 5)."""
+    tau_ref = reference_critical_stress(spec)
+    t = spec.temperature
+    if t is None or t.t_k is None:
+        return tau_ref
+    return float(kwl.critical_stress_at_temperature(tau_ref, t.q_ev, t.t_ref_k, t.t_k))
+
+
 def critical_stress_field(spec: WeakLayerSpec, dem: xr.DataArray) -> float | xr.DataArray:
     """τ* (Pa) of a weak-layer spec: a number, or a raster with a temperature lapse rate."""
-    tau_ref = (
-        spec.tau_star_pa
-        if spec.kinetics is None
-        else float(
-            kwl.critical_stress(spec.kinetics.eta0_pa_s, spec.kinetics.a, spec.kinetics.b_per_s2)
-        )
-    )
     t = spec.temperature
-    if t is None:
-        return tau_ref
-    if t.t_k is not None:
-        return float(kwl.critical_stress_at_temperature(tau_ref, t.q_ev, t.t_ref_k, t.t_k))
+    if t is None or t.t_k is not None:
+        return uniform_critical_stress(spec)
+    tau_ref = reference_critical_stress(spec)
     temp = temperature_field(
         dem.values,
         float(t.t_at_elevation_k or 0.0),
