@@ -164,8 +164,8 @@ def _decimated(ds: xr.Dataset) -> xr.Dataset:
     return small.rio.write_transform(small.rio.transform(recalc=True))
 
 
-def write_pngs(ds: xr.Dataset, stage: Path) -> None:
-    """Quicklooks per scenario, and comparison plots when there are several scenarios."""
+def write_pngs(ds: xr.Dataset, stage: Path, stats: dict[str, dict[str, Any]]) -> None:
+    """Quicklooks per scenario, and comparison plots (from the summary's ``stats``)."""
     # matplotlib is imported only when pictures are asked for (it costs ~0.5 s at start-up)
     from hazardmap.io.comparison_plots import area_plot, small_multiples
     from hazardmap.io.quicklook import quicklook, stress_ratio_map
@@ -203,7 +203,6 @@ def write_pngs(ds: xr.Dataset, stage: Path) -> None:
                 stage / scen / "stress_ratio.png",
             )
     if len(names) >= 2:
-        stats = all_statistics(ds)
         depth = [float(v) for v in ds["depth_mean_m"].values] if "depth_mean_m" in ds else None
         area_plot(stats, depth, stage / "comparison_areas.png")
         small_multiples(shade, classes, extent, stage / "comparison_maps.png")
@@ -225,7 +224,9 @@ def write_all(
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="netcdf") as pool:
         if "netcdf" in steps and not (stage / "hazard.nc").exists():
             netcdf = pool.submit(writers.write_netcdf, ds, stage / "hazard.nc", codec)
-        _write_formats(ds, [f for f in steps if f != "netcdf"], stage, geotiff_layers)
+        _write_formats(
+            ds, [f for f in steps if f != "netcdf"], stage, geotiff_layers, summary["scenarios"]
+        )
         if netcdf is not None:
             netcdf.result()
     if ds.sizes.get("scenario", 0) >= 2:
@@ -233,12 +234,18 @@ def write_all(
     writers.write_json(summary, stage / "summary.json")
 
 
-def _write_formats(ds: xr.Dataset, steps: list[str], stage: Path, geotiff_layers: str) -> None:
+def _write_formats(
+    ds: xr.Dataset,
+    steps: list[str],
+    stage: Path,
+    geotiff_layers: str,
+    stats: dict[str, dict[str, Any]],
+) -> None:
     for fmt in tqdm(steps, desc="writing", disable=None, leave=False):
         if fmt == "geotiff":
             write_geotiffs(ds, stage, geotiff_layers)
         elif fmt == "png":
-            write_pngs(ds, stage)
+            write_pngs(ds, stage, stats)
         elif fmt == "gpkg":
             write_zones_gpkg(ds, stage / "zones.gpkg")
         elif fmt == "avaframe":
