@@ -151,9 +151,28 @@ def estimate_run_memory(wf: Workflow, shape: tuple[int, int], cell_m: float) -> 
     all_layers = wf.output.layers == "all"
     per_cell = BYTES_PER_CELL_BASE + BYTES_PER_WIND_SETTING * len(winds)
     per_cell += sum(_scenario_bytes(s, all_layers, bool(wf.uncertainty)) for s in wf.scenarios)
+    per_cell += runout_bytes_per_cell(wf)  # issue 16
     longest = max((k[1] for k in winds), default=0.0)
     halo = max(1, int(np.ceil(longest / cell_m)))
     return RunMemory(shape[0] * shape[1], per_cell, halo)
+
+
+def runout_bytes_per_cell(wf: Workflow) -> int:
+    """Issue 16: bytes per cell the runout adds (0 without ``[runout]``).
+
+    Kept per scenario: the 5 runout layers (reach and exposure_class uint8, z_δ, travel
+    angle and zone float32: 14 B). Once, while one scenario is routed on the whole grid (a
+    chunked run gathers it): the float64 DEM, zone and component labels, the whole-grid
+    results (~70 B), the kernel's inputs and result arrays (~100 B) and its output stack of
+    11 float64 per cell for each thread (88 B).
+    """
+    from hazardmap.kernels.runout import available_threads  # kept local: an additive edit
+
+    if wf.runout is None:
+        return 0
+    layers_b, work_b, stack_b = 14, 170, 88
+    threads = wf.runout.threads if wf.runout.threads > 0 else available_threads()
+    return layers_b * len(wf.scenarios) + work_b + stack_b * threads
 
 
 def _fitting_block(est: RunMemory, budget: float) -> int:

@@ -74,6 +74,11 @@ class RunoutParams:
     max_release_cells: if set, the stride grows until at most this many cells are routed
     (at least one per zone, its highest): the cost is ~10–35 ms per routed cell on a 5 m
     DEM. Fewer routed cells give a smaller runout (a lower bound of the full one).
+    dominance_flux (issue 16, session 3): 0 (default) routes every selected cell; f in
+    (0, 1] skips a release cell that a higher cell of the same zone reached with flux ≥ f
+    (:func:`hazardmap.kernels.runout.runout`), measured in benchmarks/results/runout.md.
+    threads: threads routing release cells (numba; 1 = serial, 0 = all cores). The layers
+    are bit-identical for any number of threads.
     """
 
     alpha_deg: float = kr.ALPHA_DEG
@@ -82,6 +87,8 @@ class RunoutParams:
     max_z_delta_m: float = kr.MAX_Z_DELTA_M
     release_stride: int = 1
     max_release_cells: int | None = None
+    dominance_flux: float = 0.0
+    threads: int = 1
 
 
 def label_components(mask: Bool, connectivity: kconn.Connectivity) -> I32:
@@ -167,12 +174,13 @@ class RunoutFields:
     travel_angle_deg: F64
     release_zone: I32
     trap: Bool
+    routed: Bool  #: release cells routed (the selection minus the dominated cells)
 
     @classmethod
     def empty(cls, shape: tuple[int, int]) -> RunoutFields:
         nan = np.full(shape, np.nan)
         zeros = np.zeros(shape, dtype=bool)
-        return cls(zeros, nan, nan.copy(), np.zeros(shape, np.int32), zeros.copy())
+        return cls(zeros, nan, nan.copy(), np.zeros(shape, np.int32), zeros.copy(), zeros.copy())
 
     def add(self, win: tuple[slice, slice], res: kr.RunoutResult) -> None:
         """Fold one group's result on ``win`` in: z_δ and travel angle by max, the zone by
@@ -185,6 +193,7 @@ class RunoutFields:
         self.z_delta_m[win] = np.fmax(old_zd, new_zd)
         self.travel_angle_deg[win] = np.fmax(self.travel_angle_deg[win], res.travel_angle_deg)
         self.reach[win] |= res.reach
+        self.routed[win] |= res.routed
 
 
 def _union(a: tuple[slice, slice] | None, b: tuple[slice, slice]) -> tuple[slice, slice]:
@@ -217,6 +226,7 @@ def route_zones(
     """Route the routed cells of each collapse component's zones together on the union of
     their windows (exact: release cells are independent); traps per component."""
     routed, _ = routed_cells(dem, zones, params)
+    n_threads = params.threads if params.threads > 0 else kr.available_threads()
     out = RunoutFields.empty(zones.shape)
     tan_alpha = math.tan(math.radians(params.alpha_deg))
     for comp, win in group_windows(dem, zones, routed, domain_labels, sizes, tan_alpha).items():
@@ -230,6 +240,8 @@ def route_zones(
             exponent=params.exponent,
             flux_threshold=params.flux_threshold,
             max_z_delta_m=params.max_z_delta_m,
+            n_threads=n_threads,
+            dominance_flux=params.dominance_flux,
         )
         out.trap[win] |= res.reach & remote[win] & (domain_labels[win] == comp)
         out.add(win, res)
@@ -244,6 +256,17 @@ def runout_arrays(
     connectivity: kconn.Connectivity = 8,
 ) -> dict[str, npt.NDArray[Any]]:
     """The :data:`RUNOUT_LAYERS` of one scenario from its DEM and ``hazard_class``."""
+    return scenario_runout(dem, hazard, sizes, params, connectivity)[0]
+
+
+def scenario_runout(
+    dem: npt.NDArray[np.floating[Any]],
+    hazard: npt.NDArray[np.uint8],
+    sizes: CellSizes,
+    params: RunoutParams,
+    connectivity: kconn.Connectivity = 8,
+) -> tuple[dict[str, npt.NDArray[Any]], RunoutFields]:
+    """:func:`runout_arrays` and the whole-grid :class:`RunoutFields` behind them."""
     kr.check_parameters(
         params.alpha_deg, params.exponent, params.flux_threshold, params.max_z_delta_m
     )
@@ -261,13 +284,14 @@ def runout_arrays(
     exposure[trig] = ExposureClass.RELEASE
     exposure[~valid] = FLAG_NODATA
     flag = np.where(valid, reach, FLAG_NODATA).astype(np.uint8)
-    return {
+    layers: dict[str, npt.NDArray[Any]] = {
         "runout_reach": flag,
         "runout_z_delta": np.where(reach, f.z_delta_m, np.nan).astype(np.float32),
         "runout_travel_angle": np.where(reach, f.travel_angle_deg, np.nan).astype(np.float32),
         "runout_release_zone": np.where(reach, f.release_zone, np.nan).astype(np.float32),
         "exposure_class": exposure,
     }
+    return layers, f
 
 
 def runout_dataset(
@@ -313,5 +337,6 @@ __all__ = [
     "routed_cells",
     "runout_arrays",
     "runout_dataset",
+    "scenario_runout",
     "zone_window",
 ]

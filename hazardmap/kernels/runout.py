@@ -36,12 +36,13 @@ from hazardmap.kernels.runout_core import (
     O_FP,
     O_LEN,
     O_ROUT,
+    O_ROUTED,
     O_SL,
     O_ZD,
     O_ZONE,
     route_all,
 )
-from hazardmap.kernels.runout_parallel import route_parallel
+from hazardmap.kernels.runout_parallel import chunk_ids, route_parallel
 
 #: com4FlowPy's defaults (``com4FlowPyCfg.ini``, [GENERAL]).
 ALPHA_DEG = 25.0  # alpha: travel angle of the energy line (°)
@@ -68,6 +69,7 @@ class RunoutResult:
         all visits (``routFluxSum``, ``depFluxSum``).
     release_zone: label of the zone whose path brings the largest z_δ into the cell (ties:
         smallest label), 0 where not reached.
+    routed: release cells that were routed (all valid ones unless ``dominance_flux`` > 0).
     """
 
     reach: npt.NDArray[np.bool_]
@@ -80,6 +82,7 @@ class RunoutResult:
     routing_flux_sum: F64
     deposited_flux_sum: F64
     release_zone: npt.NDArray[np.int32]
+    routed: npt.NDArray[np.bool_]
 
 
 def cell_spacing(n_rows: int, dx_m: float | F64, dy_m: float | F64 | None) -> tuple[F64, F64]:
@@ -142,6 +145,11 @@ def check_parameters(
         raise ValueError(f"max_z_delta_m must be > 0, got {max_z_delta_m}")
 
 
+def available_threads() -> int:
+    """The number of threads numba may use (``NUMBA_NUM_THREADS``, by default the cores)."""
+    return max(1, int(getattr(numba.config, "NUMBA_NUM_THREADS", 1)))
+
+
 def runout(
     dem: npt.ArrayLike,
     release_zones: npt.ArrayLike,
@@ -153,6 +161,7 @@ def runout(
     flux_threshold: float = FLUX_THRESHOLD,
     max_z_delta_m: float = MAX_Z_DELTA_M,
     n_threads: int = 1,
+    dominance_flux: float = 0.0,
 ) -> RunoutResult:
     """Flow-Py runout from every release cell (D'Amboise et al. 2022, Sect. 2).
 
@@ -162,9 +171,13 @@ def runout(
     α of the energy line (°, default 25). exponent: Holmgren exponent (default 8).
     flux_threshold: smallest flux routed on (default 3e-4). max_z_delta_m: cap of the
     energy-line height (m, default 8848, i.e. no cap). n_threads: threads routing release
-    cells in parallel (default 1; each thread holds one 80 B/cell output stack). Deterministic
-    for a given n_threads; the release cells are independent, so their order, grouping into
-    zones and the thread count change nothing but the rounding of the flux sums.
+    cells in parallel (default 1; each thread holds one 88 B/cell output stack). The release
+    cells are independent, so their order, grouping into zones and the thread count change
+    nothing but the rounding of the two flux sums (all other results are bit-identical for
+    any n_threads). dominance_flux: 0 (default) routes every release cell, like com4FlowPy;
+    f in (0, 1] skips a release cell that a higher release cell of the same zone reached
+    with flux ≥ f (and z_δ > 0): an approximation, measured in benchmarks/results/runout.md;
+    the skipped set does not depend on n_threads either (zones are not split across threads).
     """
     check_parameters(alpha_deg, exponent, flux_threshold, max_z_delta_m)
     z = np.ascontiguousarray(dem, dtype=np.float64)
@@ -180,11 +193,15 @@ def runout(
     par = np.array([np.tan(np.deg2rad(alpha_deg)), flux_threshold, max_z_delta_m, float(exponent)])
     if n_threads < 1:
         raise ValueError(f"n_threads must be >= 1, got {n_threads}")
+    if not 0.0 <= dominance_flux <= 1.0:
+        raise ValueError(f"dominance_flux must be in [0, 1] (0 = off), got {dominance_flux}")
     if n_threads == 1:
-        out = route_all(z, valid_cells(z), rows, cols, ids, dx, dy, par)
+        out = route_all(z, valid_cells(z), rows, cols, ids, dx, dy, par, dominance_flux)
     else:
-        numba.set_num_threads(min(n_threads, int(getattr(numba.config, "NUMBA_NUM_THREADS", 1))))
-        out = route_parallel(z, valid_cells(z), rows, cols, ids, (dx, dy), par, n_threads)
+        numba.set_num_threads(min(n_threads, available_threads()))
+        chunks = chunk_ids(ids, n_threads, by_zone=dominance_flux > 0.0)
+        cells = (rows, cols, ids)
+        out = route_parallel(z, valid_cells(z), cells, chunks, (dx, dy), par, dominance_flux)
     return result_from_stack(out)
 
 
@@ -206,4 +223,5 @@ def result_from_stack(out: F64) -> RunoutResult:
         routing_flux_sum=out[:, :, O_ROUT].copy(),
         deposited_flux_sum=out[:, :, O_DEP].copy(),
         release_zone=np.where(reach, out[:, :, O_ZONE], 0).astype(np.int32),
+        routed=out[:, :, O_ROUTED] > 0,
     )

@@ -83,6 +83,15 @@ def add_persistence(pers: F64, no_flow: F64, di: int, dj: int, weight: float) ->
 
 
 @njit(cache=True)
+def half_angle_tan(s: float) -> float:
+    """tan(β/2) for β = atan(s) + 90°, in closed form: tan(θ/2 + 45°) = sec θ + tan θ with
+    tan θ = s, i.e. s + √(1 + s²) (written as 1/(√(1 + s²) − s) for s < 0, no cancellation).
+    Equals com4FlowPy's ``np.tan((np.arctan(s) + π/2)/2)`` to rounding, without atan/tan."""
+    root = math.sqrt(1.0 + s * s)
+    return s + root if s >= 0.0 else 1.0 / (root - s)
+
+
+@njit(cache=True)
 def holmgren_weights(
     z_nb: F64, dist1: F64, zd_nb: F64, pers: F64, exponent: int, tb: F64, r_t: F64
 ) -> F64:
@@ -97,8 +106,7 @@ def holmgren_weights(
     total = 0.0
     for k in range(9):
         if k != 4 and zd_nb[k] > 0.0 and pers[k] > 0.0:
-            beta = math.atan((z_nb[4] - z_nb[k]) / dist1[k]) + 0.5 * math.pi
-            tb[k] = math.tan(0.5 * beta)
+            tb[k] = half_angle_tan((z_nb[4] - z_nb[k]) / dist1[k])
             total += tb[k]
     r_t[:] = 0.0
     if abs(total) > 0.0:
@@ -182,8 +190,9 @@ def sort_children(zd: F64, fl: F64, rows: I64, cols: I64, n: int) -> None:
 E_ROW, E_COL, E_PARENT, E_HEAD, E_FIRST = 0, 1, 2, 3, 4
 E_FLUX, E_ZD, E_DIST = 0, 1, 2
 # Fields of the accumulated output stack (``route_all``'s return value).
-O_ZD, O_FLUX, O_ROUT, O_DEP, O_FP, O_SL, O_LEN, O_COUNT, O_ZONE, O_ZONE_ZD = range(10)
-N_OUT = 10
+# O_ROUTED: 1 on a release cell that was routed (not skipped as dominated).
+O_ZD, O_FLUX, O_ROUT, O_DEP, O_FP, O_SL, O_LEN, O_COUNT, O_ZONE, O_ZONE_ZD, O_ROUTED = range(11)
+N_OUT = 11
 
 
 @njit(cache=True)
@@ -387,15 +396,36 @@ def children_of(
 
 
 @njit(cache=True)
+def mark_dominated(
+    n: int, zone: int, ent_i: I64, ent_f: F64, dom: tuple[I64, npt.NDArray[np.bool_], float]
+) -> None:
+    """Mark the release cells of ``zone`` that this path passed with flux ≥ ``dom[2]``.
+
+    ``dom`` = (release label per cell, dominated flag per cell, flux limit; ≤ 0 = off). Such
+    a cell is *dominated*: the path reaches it with z_δ > 0 (the cell's own path starts with
+    0) and at least that share of its own starting flux 1, so routing it adds little (see
+    ``route_all``).
+    """
+    labels, dominated, limit = dom
+    if limit <= 0.0:
+        return
+    for i in range(n):
+        r, c = ent_i[i, E_ROW], ent_i[i, E_COL]
+        if i > 0 and labels[r, c] == zone and ent_f[i, E_FLUX] >= limit:
+            dominated[r, c] = True
+
+
+@njit(cache=True)
 def route_release_cell(
     r0: int, c0: int, zone: int, dem: F64, valid: npt.NDArray[np.bool_],
     sp: tuple[F64, F64, F64], par: F64, pending: I64, store: tuple[I64, F64, I64], out: F64,
+    dom: tuple[I64, npt.NDArray[np.bool_], float],
 ) -> tuple[I64, F64, I64]:  # fmt: skip
     """Route one release cell's avalanche to its end (one iteration of com4FlowPy's loop).
 
     Visits are processed in the order they were created (breadth first, children of a cell
     in ascending z_δ); a cell reached again after its visit was processed is visited anew.
-    Returns the (possibly enlarged) visit tables for reuse.
+    Returns the (possibly enlarged) visit tables for reuse; ``dom`` see ``mark_dominated``.
     """
     ent_i, ent_f, links = store
     ent_i[0, E_ROW], ent_i[0, E_COL], ent_i[0, E_PARENT] = r0, c0, -1
@@ -429,6 +459,7 @@ def route_release_cell(
         idx += 1
     for i in range(n):
         pending[ent_i[i, E_ROW], ent_i[i, E_COL]] = -1
+    mark_dominated(n, zone, ent_i, ent_f, dom)
     return ent_i, ent_f, links
 
 
@@ -442,12 +473,16 @@ def route_all(
     dx: F64,
     dy: F64,
     par: F64,
+    dominance_flux: float = 0.0,
 ) -> F64:
     """Route every release cell (in the given order) and return the output stack (ny, nx, N_OUT).
 
     ``valid``: cells that may be computed (see ``runout.valid_cells``). Max fields start at
     −inf, sums and counts at 0, zone at 0 with z_δ −1; release cells that are not valid are
-    skipped, as in com4FlowPy.
+    skipped, as in com4FlowPy. ``dominance_flux`` > 0 also skips a release cell that an
+    earlier (higher) release cell of the same zone reached with at least that flux
+    (``mark_dominated``); 0 routes every cell (com4FlowPy). Its result depends only on the
+    order of each zone's cells.
     """
     ny, nx = dem.shape
     out = np.zeros((ny, nx, N_OUT))
@@ -457,9 +492,14 @@ def route_all(
     pending = np.full((ny, nx), -1, dtype=np.int64)
     sp = (dx, dy, neighbour_spacing(dx, dy))
     store = (np.empty((1024, 5), np.int64), np.empty((1024, 3)), np.empty((1024, 2), np.int64))
+    labels = np.zeros((ny, nx), dtype=np.int64)
     for i in range(rows.shape[0]):
-        if valid[rows[i], cols[i]]:
+        labels[rows[i], cols[i]] = zones[i]
+    dom = (labels, np.zeros((ny, nx), dtype=np.bool_), dominance_flux)
+    for i in range(rows.shape[0]):
+        if valid[rows[i], cols[i]] and not dom[1][rows[i], cols[i]]:
             store = route_release_cell(
-                rows[i], cols[i], zones[i], dem, valid, sp, par, pending, store, out
+                rows[i], cols[i], zones[i], dem, valid, sp, par, pending, store, out, dom
             )
+            out[rows[i], cols[i], O_ROUTED] = 1.0
     return out

@@ -2,10 +2,11 @@
 
 Flow-Py routes every release cell on its own, so release cells can be split into chunks
 routed on separate threads and their output stacks combined: maxima by max, sums and counts
-by sum (in chunk order, so a given number of threads always gives the same numbers), the zone
-id by the largest z_δ (ties: smallest id). Release cell i goes to chunk i mod n_chunks (the
-cells are ordered by elevation, so the chunks get similar work). Memory: one output stack of
-10 float64 per grid cell per chunk.
+by sum (in chunk order), the zone id by the largest z_δ (ties: smallest id). The maxima, the
+counts, the zone ids and the reach are therefore the same for any number of threads, bit
+for bit; only the two flux sums (routing, deposited) change in their last bits with the
+grouping. Chunks: see :func:`chunk_ids`. Memory: one output stack of 10 float64 per grid
+cell per chunk.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from hazardmap.kernels.runout_core import (
     O_FP,
     O_LEN,
     O_ROUT,
+    O_ROUTED,
     O_SL,
     O_ZD,
     O_ZONE,
@@ -32,7 +34,7 @@ from hazardmap.kernels.runout_core import (
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 _MAX_FIELDS = np.array([O_ZD, O_FLUX, O_FP, O_SL, O_LEN], dtype=np.int64)
-_SUM_FIELDS = np.array([O_ROUT, O_DEP, O_COUNT], dtype=np.int64)
+_SUM_FIELDS = np.array([O_ROUT, O_DEP, O_COUNT, O_ROUTED], dtype=np.int64)
 
 
 @njit(cache=True)
@@ -66,19 +68,52 @@ def combine_stacks(stacks: F64) -> F64:
 def route_parallel(
     dem: F64,
     valid: npt.NDArray[np.bool_],
-    rows: I64,
-    cols: I64,
-    zones: I64,
+    cells: tuple[I64, I64, I64],
+    chunk_of: I64,
     spacing: tuple[F64, F64],
     par: F64,
-    n_chunks: int,
+    dominance_flux: float,
 ) -> F64:
-    """``route_all`` over ``n_chunks`` interleaved chunks of release cells, one per thread."""
+    """``route_all`` over the chunks of release cells ``chunk_of`` (0 … n−1), one per thread.
+
+    ``cells`` = (rows, cols, zone ids) in routing order; each chunk keeps that order.
+    """
+    rows, cols, zones = cells
     ny, nx = dem.shape
+    n_chunks = int(chunk_of.max()) + 1 if chunk_of.shape[0] > 0 else 1
     stacks = np.empty((n_chunks, ny, nx, N_OUT))
     for k in prange(n_chunks):
-        sel = np.arange(k, rows.shape[0], n_chunks)
+        sel = np.nonzero(chunk_of == k)[0]
         stacks[k] = route_all(
-            dem, valid, rows[sel], cols[sel], zones[sel], spacing[0], spacing[1], par
+            dem,
+            valid,
+            rows[sel],
+            cols[sel],
+            zones[sel],
+            spacing[0],
+            spacing[1],
+            par,
+            dominance_flux,
         )
     return combine_stacks(stacks)
+
+
+def chunk_ids(zones: I64, n_chunks: int, by_zone: bool) -> I64:
+    """Chunk of each release cell (given in routing order).
+
+    Interleaved (cell i to chunk i mod n: similar work per chunk, the cells being ordered by
+    elevation), or ``by_zone``: whole zones to chunks, the largest zone first to the chunk
+    with the fewest cells so far (ties: the smaller chunk), so that a zone's cells stay in
+    one chunk in their order and the dominance skip (``route_all``) does not depend on
+    ``n_chunks``.
+    """
+    if not by_zone:
+        return np.arange(zones.shape[0], dtype=np.int64) % n_chunks
+    ids, counts = np.unique(zones, return_counts=True)
+    load = np.zeros(n_chunks, dtype=np.int64)
+    chunk_of_zone: dict[int, int] = {}
+    for i in np.lexsort((ids, -counts)):
+        k = int(np.argmin(load))
+        chunk_of_zone[int(ids[i])] = k
+        load[k] += counts[i]
+    return np.array([chunk_of_zone[int(z)] for z in zones], dtype=np.int64)

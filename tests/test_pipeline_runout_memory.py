@@ -1,0 +1,48 @@
+"""Issue 16: the run's memory estimate counts the runout (pipeline.runout_bytes_per_cell)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from hazardmap.kernels.runout import available_threads
+from hazardmap.pipeline import estimate_run_memory, runout_bytes_per_cell
+from hazardmap.workflow import load_workflow
+
+WF = """
+[dem]
+synthetic = "valley"
+size = [30, 40]
+cell_size_m = 10.0
+
+[[scenario]]
+name = "a"
+depth_m = 0.4
+
+[[scenario]]
+name = "b"
+depth_m = 0.6
+
+[output]
+dir = "out"
+"""
+
+
+def test_memory__runout_adds_layers_per_scenario_and_a_stack_per_thread(
+    write_workflow: Callable[..., Path],
+) -> None:
+    plain = load_workflow(write_workflow(WF, "plain.toml"))
+    one = load_workflow(write_workflow(WF + "[runout]\nthreads = 1\n", "one.toml"))
+    two = load_workflow(write_workflow(WF + "[runout]\nthreads = 2\n", "two.toml"))
+    every = load_workflow(write_workflow(WF + "[runout]\nthreads = 0\n", "all.toml"))
+    assert runout_bytes_per_cell(plain) == 0
+    base = estimate_run_memory(plain, (300, 400), 5.0)
+    with_one = estimate_run_memory(one, (300, 400), 5.0)
+    # 2 scenarios x 14 B of layers + 170 B of work arrays + one 88 B output stack
+    assert with_one.bytes_per_cell - base.bytes_per_cell == 2 * 14 + 170 + 88
+    assert with_one.in_memory_gib > base.in_memory_gib
+    assert with_one.chunked_gib(256) > base.chunked_gib(256)
+    assert runout_bytes_per_cell(two) - runout_bytes_per_cell(one) == 88
+    assert runout_bytes_per_cell(every) == runout_bytes_per_cell(one) + 88 * (
+        available_threads() - 1
+    )
