@@ -22,6 +22,13 @@ dimension gives one layer ``hazard_zones``. Fields:
 ``max_elevation_m``    highest cell elevation (m)
 =====================  =====================================================================
 
+Issue 16: with ``[runout]`` (an ``exposure_class`` layer in the Dataset) every scenario also
+gets a layer ``<scenario>_exposure`` of the exposure zones (4-connected regions of
+``exposure_class`` 1 runout zone, 2 trap, 3 release zone; see :func:`exposure_zones`) with
+``scenario``, ``class``, ``class_name``, ``area_m2``, ``max_z_delta_m`` and
+``mean_z_delta_m`` (energy-line height, m), ``max_travel_angle_deg``, ``min_elevation_m``,
+``max_elevation_m``, styled by class in ``layer_styles`` (:func:`exposure_zones_qml`).
+
 Cell statistics are per zone label (``scipy.ndimage.label`` with 4-connectivity, the same
 regions as the polygons, which are traced from the label image itself), aggregated with
 ``numpy.bincount``/``ndimage.minimum``/``maximum``: no loop over cells.
@@ -31,6 +38,7 @@ from __future__ import annotations
 
 import logging
 import sqlite3
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -46,8 +54,9 @@ from pyproj import CRS
 from scipy import ndimage
 
 from hazardmap.fields.grid import grid_crs
+from hazardmap.fields.layers import layer as layer_meta
 from hazardmap.io.atomic import atomic_file
-from hazardmap.io.styles import zones_qml
+from hazardmap.io.styles import QGIS_VERSION, QML_DOCTYPE, zones_qml
 from hazardmap.kernels.classification import FLAG_MEANINGS, HazardClass
 
 log = logging.getLogger(__name__)
@@ -72,15 +81,17 @@ class Zones:
         return len(self.geometry)
 
 
-def zone_labels(hazard: npt.NDArray[np.uint8]) -> tuple[npt.NDArray[np.int32], npt.NDArray[Any]]:
+def zone_labels(
+    hazard: npt.NDArray[np.uint8], zone_classes: tuple[int, ...] = ZONE_CLASSES
+) -> tuple[npt.NDArray[np.int32], npt.NDArray[Any]]:
     """Label image of the zones (0 elsewhere) and the class of each label (index label − 1).
 
-    Each 4-connected region of one zone class gets its own label, 1 … n.
+    Each 4-connected region of one of ``zone_classes`` gets its own label, 1 … n.
     """
     labels = np.zeros(hazard.shape, dtype=np.int32)
     classes: list[npt.NDArray[np.uint8]] = []
     offset = 0
-    for cls in ZONE_CLASSES:
+    for cls in zone_classes:
         lab, n = ndimage.label(hazard == cls, structure=FOUR_CONNECTED)
         labels[lab > 0] = lab[lab > 0] + offset
         classes.append(np.full(n, int(cls), dtype=np.uint8))
@@ -179,8 +190,88 @@ def write_zones_gpkg(ds: xr.Dataset, path: Path, min_area_m2: float = 0.0) -> in
             _write_layer(tmp, name, zones, crs)
             total += len(zones)
         write_layer_styles(tmp, [name for name, _ in _scenarios(ds)])
+        if "exposure_class" in ds:  # issue 16: exposure zones of the runout
+            total += _write_exposure_layers(tmp, ds, crs, min_area_m2)
     log.info("%d hazard zones written to %s", total, path)
     return total
+
+
+# --- issue 16: exposure zones (runout zone, trap, release zone) ---
+#: ``exposure_class`` values written as zones, in the order of the features.
+EXPOSURE_ZONE_CLASSES = (3, 2, 1)  # release zone, trap, runout zone (ExposureClass)
+
+
+def exposure_layer_name(scenario: str) -> str:
+    """The GeoPackage layer of one scenario's exposure zones."""
+    return f"{scenario}_exposure"
+
+
+def exposure_zones(one: xr.Dataset, scenario: str, min_area_m2: float = 0.0) -> Zones:
+    """Exposure zones of one scenario (``exposure_class``, ``runout_z_delta``,
+    ``runout_travel_angle``, ``elevation`` on (y, x)), without those below ``min_area_m2``."""
+    exposure = np.asarray(one["exposure_class"].values)
+    labels, classes = zone_labels(exposure, EXPOSURE_ZONE_CLASSES)
+    n = len(classes)
+    polygons = zone_polygons(labels, one.rio.transform())
+    area = polygon_areas_m2(polygons, grid_crs(one))
+    z_delta = np.asarray(one["runout_z_delta"].values, dtype=np.float64)
+    angle = np.asarray(one["runout_travel_angle"].values, dtype=np.float64)
+    elev = np.asarray(one["elevation"].values, dtype=np.float64)
+    lo, hi = _label_extremes(elev, labels, n)
+    meanings = layer_meta("exposure_class").meanings()
+    fields: dict[str, npt.NDArray[Any]] = {
+        "scenario": np.full(n, scenario, dtype=object),
+        "class": classes.astype(np.int32),
+        "class_name": np.array([meanings[int(c)] for c in classes], dtype=object),
+        "area_m2": area,
+        "max_z_delta_m": _label_extremes(z_delta, labels, n)[1],
+        "mean_z_delta_m": _label_means(z_delta, labels, n),
+        "max_travel_angle_deg": _label_extremes(angle, labels, n)[1],
+        "min_elevation_m": lo,
+        "max_elevation_m": hi,
+    }
+    keep = area >= min_area_m2
+    return Zones(polygons[keep], {k: v[keep] for k, v in fields.items()})
+
+
+def _write_exposure_layers(path: Path, ds: xr.Dataset, crs: str, min_area_m2: float) -> int:
+    total = 0
+    names = []
+    for name, one in _scenarios(ds):
+        zones = exposure_zones(one, name, min_area_m2)
+        names.append(exposure_layer_name(name))
+        _write_layer(path, names[-1], zones, crs)
+        total += len(zones)
+    write_layer_styles(path, names, exposure_zones_qml())
+    return total
+
+
+def exposure_zones_qml(field: str = "class") -> str:
+    """QGIS style of an exposure zones layer: one fill per class, the colours and legend
+    labels of the ``exposure_class`` raster."""
+    meta = layer_meta("exposure_class")
+    colours, labels = meta.colours(), meta.labels()
+    root = ET.Element("qgis", version=QGIS_VERSION, styleCategories="Symbology")
+    el = ET.SubElement(root, "renderer-v2", type="categorizedSymbol", attr=field)
+    el.attrib.update(forceraster="0", symbollevels="0", enableorderby="0")
+    categories = ET.SubElement(el, "categories")
+    symbols = ET.SubElement(el, "symbols")
+    for i, value in enumerate(EXPOSURE_ZONE_CLASSES):
+        ET.SubElement(categories, "category", render="true", symbol=str(i), value=str(value),
+                      label=labels[value], type="integer")  # fmt: skip
+        symbol = ET.SubElement(symbols, "symbol", type="fill", name=str(i), alpha="0.6")
+        fill = ET.SubElement(symbol, "layer", {"class": "SimpleFill", "enabled": "1"})
+        r, g, b, _ = colours[value]
+        for key, v in (("color", f"{r},{g},{b},255"), ("outline_color", f"{r // 2},{g // 2},"
+                       f"{b // 2},255"), ("outline_width", "0.2"), ("style", "solid")):  # fmt: skip
+            ET.SubElement(fill, "prop", k=key, v=v)
+    ET.SubElement(root, "blendMode").text = "0"
+    ET.SubElement(root, "layerOpacity").text = "1"
+    ET.indent(root)
+    return f"{QML_DOCTYPE}\n{ET.tostring(root, encoding='unicode')}\n"
+
+
+# --- end issue 16 ---
 
 
 #: The QGIS ``layer_styles`` table (QGIS loads a layer's default style from it).
@@ -193,10 +284,10 @@ CREATE TABLE IF NOT EXISTS layer_styles (
 """
 
 
-def write_layer_styles(path: Path, layers: list[str]) -> None:
-    """Store the zones style of every layer in the GeoPackage's ``layer_styles`` table
-    (registered in ``gpkg_contents`` as an attributes table, as QGIS writes it)."""
-    qml = zones_qml()
+def write_layer_styles(path: Path, layers: list[str], qml: str | None = None) -> None:
+    """Store the zones style (or ``qml``) of every layer in the GeoPackage's ``layer_styles``
+    table (registered in ``gpkg_contents`` as an attributes table, as QGIS writes it)."""
+    qml = zones_qml() if qml is None else qml
     db = sqlite3.connect(path)
     try:
         with db:  # one transaction, committed at the end of the block
