@@ -9,19 +9,28 @@ run folder (never inside it: the next ``run --overwrite`` would delete it).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import xarray as xr
 
 from hazardmap.exceptions import InputDataError, OutputError
 from hazardmap.fields.change import check_pairs, pair_name, with_changes
+from hazardmap.fields.grid import cell_sizes
 from hazardmap.io import geotiff
 from hazardmap.io import netcdf as nc_writer
 from hazardmap.io.jsonfile import write_json
 from hazardmap.io.netcdf import open_result
 from hazardmap.io.staging import MARKER, staged_directory
 from hazardmap.kernels.classification import FLAG_MEANINGS, HazardClass
-from hazardmap.statistics import all_statistics, change_counts, write_comparison_csv
+from hazardmap.statistics import (
+    all_statistics,
+    change_counts,
+    exposure_change,
+    write_comparison_csv,
+    write_exposure_change_rows,
+    write_exposure_rows,
+)
 
 #: What ``compare`` reads from a ``hazard.nc``: each variable and its dimensions.
 RESULT_VARIABLES: dict[str, tuple[str, ...]] = {
@@ -140,12 +149,68 @@ def compare_result(
         geotiff.write_geotiff(changed["change"].sel(pair=pair), stage / f"{pair}.tif")
         stats = all_statistics(sub)
         write_comparison_csv(stats, stage / "comparison.csv")
+        exposure = compare_exposure(Path(result), sub, (base, against), stats, stage)  # issue 16
         write_json(
             {
                 "pair": [base, against],
                 "scenarios": stats,
                 "changes": change_counts(changed["change"].sel(pair=pair)),
+                **({"exposure": exposure} if exposure is not None else {}),
             },
             stage / "comparison.json",
         )
     return out_dir
+
+
+# --- issue 16: exposure classes in compare ---
+
+
+def load_exposure(path: Path, scenarios: list[str]) -> xr.DataArray | None:
+    """The ``exposure_class`` of ``scenarios`` from a ``hazard.nc`` (None when the run had
+    no ``[runout]``), loaded.
+
+    Raises:
+        InputDataError: the layer is there but cannot be read, or has other dimensions.
+    """
+    ds = open_result(path)
+    try:
+        if "exposure_class" not in ds:
+            return None
+        ex = ds["exposure_class"]
+        if ex.dims != ("scenario", "y", "x"):
+            raise InputDataError(
+                f"{path}: 'exposure_class' has dimensions {ex.dims}, expected "
+                "('scenario', 'y', 'x'); the file is no hazard.nc of hazardmap run"
+            )
+        return ex.sel(scenario=scenarios).load()
+    except (OSError, RuntimeError) as exc:
+        raise InputDataError(
+            f"{path}: 'exposure_class' cannot be read ({exc}); the file is truncated or "
+            "corrupt: rerun hazardmap run"
+        ) from exc
+    finally:
+        ds.close()
+
+
+def compare_exposure(
+    result: Path,
+    sub: xr.Dataset,
+    pair: tuple[str, str],
+    stats: dict[str, dict[str, Any]],
+    stage: Path,
+) -> dict[str, Any] | None:
+    """Exposure areas of the pair and their change: rows in comparison.csv,
+    ``comparison_exposure.png``, and the ``exposure`` entry of comparison.json returned
+    (None, and nothing written, without ``exposure_class`` in the result)."""
+    ex = load_exposure(result, list(pair))
+    if ex is None:
+        return None
+    with_ex = sub.assign(exposure_class=ex)
+    change = exposure_change(with_ex, pair[0], pair[1], cell_sizes(sub))
+    valid = {n: float(s["valid_area_m2"]) for n, s in stats.items()}
+    write_exposure_rows(change["area_m2"], valid, stage / "comparison.csv")
+    write_exposure_change_rows(change, pair_name(*pair), stage / "comparison.csv")
+    from hazardmap.io.comparison_plots import exposure_plot  # matplotlib only when needed
+
+    exposure_plot(change["area_m2"], stage / "comparison_exposure.png")
+    return change

@@ -17,6 +17,7 @@ import numpy.typing as npt
 import xarray as xr
 
 from hazardmap.fields.grid import CellSizes, cell_sizes
+from hazardmap.fields.layers import layer
 from hazardmap.kernels.classification import CHANGE_MEANINGS, FLAG_MEANINGS, HazardClass
 
 OCTANTS = ("N", "NE", "E", "SE", "S", "SW", "W", "NW")
@@ -165,3 +166,76 @@ def write_comparison_csv(stats: dict[str, dict[str, Any]], path: Path) -> None:
             if "weak_layer_extent_area_m2" in s:  # issue 15
                 area, pct = s["weak_layer_extent_area_m2"], s["weak_layer_extent_percent"]
                 w.writerow([name, "weak_layer_extent", "weak_layer", f"{area:.2f}", f"{pct:.4f}"])
+
+
+# --- issue 16: exposure classes (runout of the triggerable zones, traps) ---
+#: ``exposure_class`` values → names, from the layer catalogue (0 not reached … 3 release).
+EXPOSURE_MEANINGS = layer("exposure_class").meanings()
+#: Exposure transitions between two scenarios: name → (cells of base, cells of other).
+EXPOSURE_TRANSITIONS = {
+    "newly_exposed": ((0,), (1, 2, 3)),
+    "no_longer_exposed": ((1, 2, 3), (0,)),
+    "newly_trap": ((0, 1, 3), (2,)),
+    "no_longer_trap": ((2,), (0, 1, 3)),
+}
+
+
+def exposure_statistics(ds: xr.Dataset, name: str, sizes: CellSizes) -> dict[str, float]:
+    """Area (m²) per ``exposure_class`` of one scenario, summed block by block (lazy-safe)."""
+    ex = ds["exposure_class"].sel(scenario=name)
+    out = dict.fromkeys(EXPOSURE_MEANINGS.values(), 0.0)
+    for rs, cs in _blocks(ex):
+        block = np.asarray(ex[rs, cs].values)
+        sums = np.bincount(
+            block.ravel(),
+            weights=np.broadcast_to(sizes.area_m2[rs].reshape(-1, 1), block.shape).ravel(),
+            minlength=256,
+        )
+        for k, m in EXPOSURE_MEANINGS.items():
+            out[m] += float(sums[k])
+    return out
+
+
+def exposure_change(ds: xr.Dataset, base: str, other: str, sizes: CellSizes) -> dict[str, Any]:
+    """Exposure of two scenarios: area per class in each and its change (other − base), and
+    the areas (m²) of the transitions :data:`EXPOSURE_TRANSITIONS` (nodata cells ignored)."""
+    a_stats = exposure_statistics(ds, base, sizes)
+    b_stats = exposure_statistics(ds, other, sizes)
+    a_ex, b_ex = ds["exposure_class"].sel(scenario=base), ds["exposure_class"].sel(scenario=other)
+    moves = dict.fromkeys(EXPOSURE_TRANSITIONS, 0.0)
+    for rs, cs in _blocks(a_ex):
+        a, b = np.asarray(a_ex[rs, cs].values), np.asarray(b_ex[rs, cs].values)
+        area = np.broadcast_to(sizes.area_m2[rs].reshape(-1, 1), a.shape)
+        for key, (src, dst) in EXPOSURE_TRANSITIONS.items():
+            moves[key] += float(area[np.isin(a, src) & np.isin(b, dst)].sum())
+    return {
+        "area_m2": {base: a_stats, other: b_stats},
+        "change_m2": {k: b_stats[k] - a_stats[k] for k in EXPOSURE_MEANINGS.values()},
+        "transitions_m2": moves,
+    }
+
+
+def write_exposure_rows(
+    exposure: dict[str, dict[str, float]], valid_m2: dict[str, float], path: Path
+) -> None:
+    """Append rows of group ``exposure_class`` to comparison.csv: per scenario and class the
+    area (m²) and its percentage of the scenario's valid area (``valid_m2``)."""
+    with path.open("a", newline="") as fh:
+        w = csv.writer(fh)
+        for name, areas in exposure.items():
+            valid = valid_m2.get(name) or 0.0
+            for key, value in areas.items():
+                pct = 100.0 * value / valid if valid else 0.0
+                w.writerow([name, "exposure_class", key, f"{value:.2f}", f"{pct:.4f}"])
+
+
+def write_exposure_change_rows(change: dict[str, Any], pair: str, path: Path) -> None:
+    """Append the change rows of one pair to comparison.csv: group ``exposure_change``
+    (other − base per class) and ``exposure_transition`` (areas that changed class), with the
+    pair name (``<base>_vs_<other>``) as the scenario; the percent column is empty."""
+    with path.open("a", newline="") as fh:
+        w = csv.writer(fh)
+        for key, value in change["change_m2"].items():
+            w.writerow([pair, "exposure_change", key, f"{value:.2f}", ""])
+        for key, value in change["transitions_m2"].items():
+            w.writerow([pair, "exposure_transition", key, f"{value:.2f}", ""])

@@ -21,7 +21,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from hazardmap.fields.layers import CLASS_COLOURS, HAZARD_CLASS_LABELS
+from hazardmap.fields.layers import CLASS_COLOURS, HAZARD_CLASS_LABELS, layer
 from hazardmap.io.quicklook import (
     Extent,
     class_legend_handles,
@@ -200,5 +200,45 @@ def small_multiples(
     if footer:
         fig.text(0.5, 0.08 / height, footer, ha="center", va="bottom", fontsize=6.5, color="0.3")
     fig.tight_layout(rect=(0, foot / height, 1, 1), h_pad=1.2)
+    fig.savefig(path, format="png")
+    return fig
+
+
+# --- issue 16: exposure classes of two scenarios (hazardmap compare) ---
+#: (name, exposure_class value) of the exposure areas drawn.
+EXPOSURE_AREAS = (("runout_zone", 1), ("trap", 2), ("release_zone", 3))
+
+
+def exposure_plot(area_m2: Mapping[str, Mapping[str, float]], path: Path) -> Figure:
+    """Exposure area (ha) per class, one group of bars per class and one bar per scenario
+    (in the given order), the classes in the ``exposure_class`` raster's colours; the
+    change (other − base) is written above each group. Saved to ``path`` (PNG)."""
+    meta = layer("exposure_class")
+    colours, labels = meta.colours(), meta.labels()
+    names = list(area_m2)
+    fig = Figure(figsize=(7.0, 4.2), dpi=120)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    x = np.arange(len(EXPOSURE_AREAS), dtype=float)
+    width = 0.8 / max(len(names), 1)
+    for i, name in enumerate(names):
+        ha = [float(area_m2[name][key]) / 1e4 for key, _ in EXPOSURE_AREAS]
+        rgb = [tuple(c / 255 for c in colours[v][:3]) for _, v in EXPOSURE_AREAS]
+        ax.bar(x + (i - (len(names) - 1) / 2) * width, ha, width, color=rgb, edgecolor="0.2",
+               linewidth=0.5, alpha=1.0 - 0.45 * i / max(len(names) - 1, 1), label=name,
+               gid=f"bars_{name}")  # fmt: skip
+    if len(names) == 2:
+        for j, (key, _) in enumerate(EXPOSURE_AREAS):
+            d = (area_m2[names[1]][key] - area_m2[names[0]][key]) / 1e4
+            top = max(area_m2[n][key] for n in names) / 1e4
+            ax.annotate(f"{d:+.2f} ha", (x[j], top), textcoords="offset points",
+                        xytext=(0, 4), ha="center", fontsize=8)  # fmt: skip
+    ax.set_xticks(x, [labels[v] for _, v in EXPOSURE_AREAS], fontsize=8)
+    ax.set_ylabel("area (ha)")
+    ax.set_title(f"Exposure to the runout: {' vs '.join(names)}")
+    ax.legend(title="scenario (darker first)")
+    ax.grid(alpha=0.3, axis="y")
+    ax.set_axisbelow(True)
+    fig.tight_layout()
     fig.savefig(path, format="png")
     return fig
