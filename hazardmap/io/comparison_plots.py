@@ -20,6 +20,7 @@ import numpy.typing as npt
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.patches import Patch
 
 from hazardmap.fields.layers import CLASS_COLOURS, HAZARD_CLASS_LABELS, layer
 from hazardmap.io.quicklook import (
@@ -211,10 +212,10 @@ EXPOSURE_AREAS = (("runout_zone", 1), ("trap", 2), ("release_zone", 3))
 
 def exposure_plot(area_m2: Mapping[str, Mapping[str, float]], path: Path) -> Figure:
     """Exposure area (ha) per class, one group of bars per class and one bar per scenario
-    (in the given order), the classes in the ``exposure_class`` raster's colours; the
-    change (other − base) is written above each group. Saved to ``path`` (PNG)."""
-    meta = layer("exposure_class")
-    colours, labels = meta.colours(), meta.labels()
+    (in the given order, lighter for later ones), the classes in the ``exposure_class``
+    raster's colours; with two scenarios the change (second − first) is written above each
+    group. Saved to ``path`` (PNG)."""
+    colours = layer("exposure_class").colours()
     names = list(area_m2)
     fig = Figure(figsize=(7.0, 4.2), dpi=120)
     FigureCanvasAgg(fig)
@@ -225,7 +226,7 @@ def exposure_plot(area_m2: Mapping[str, Mapping[str, float]], path: Path) -> Fig
         ha = [float(area_m2[name][key]) / 1e4 for key, _ in EXPOSURE_AREAS]
         rgb = [tuple(c / 255 for c in colours[v][:3]) for _, v in EXPOSURE_AREAS]
         ax.bar(x + (i - (len(names) - 1) / 2) * width, ha, width, color=rgb, edgecolor="0.2",
-               linewidth=0.5, alpha=1.0 - 0.45 * i / max(len(names) - 1, 1), label=name,
+               linewidth=0.5, alpha=1.0 - 0.45 * i / max(len(names) - 1, 1),
                gid=f"bars_{name}")  # fmt: skip
     if len(names) == 2:
         for j, (key, _) in enumerate(EXPOSURE_AREAS):
@@ -233,10 +234,15 @@ def exposure_plot(area_m2: Mapping[str, Mapping[str, float]], path: Path) -> Fig
             top = max(area_m2[n][key] for n in names) / 1e4
             ax.annotate(f"{d:+.2f} ha", (x[j], top), textcoords="offset points",
                         xytext=(0, 4), ha="center", fontsize=8)  # fmt: skip
-    ax.set_xticks(x, [labels[v] for _, v in EXPOSURE_AREAS], fontsize=8)
+    ax.set_xticks(x, [key.replace("_", " ") for key, _ in EXPOSURE_AREAS])
     ax.set_ylabel("area (ha)")
     ax.set_title(f"Exposure to the runout: {' vs '.join(names)}")
-    ax.legend(title="scenario (darker first)")
+    handles = [
+        Patch(facecolor="0.35", edgecolor="0.2", alpha=1.0 - 0.45 * i / max(len(names) - 1, 1))
+        for i in range(len(names))
+    ]
+    ax.legend(handles, names, title="scenario")
+    ax.set_ylim(0.0, ax.get_ylim()[1] * 1.12)  # room for the change labels
     ax.grid(alpha=0.3, axis="y")
     ax.set_axisbelow(True)
     fig.tight_layout()
