@@ -18,6 +18,8 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+from hazardmap.kernels.runout_skip import mark_dominated
+
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 
@@ -393,26 +395,6 @@ def children_of(
             n += 1
     sort_children(zd, fl, rows, cols, n)
     return zd, fl, rows, cols, n
-
-
-@njit(cache=True)
-def mark_dominated(
-    n: int, zone: int, ent_i: I64, ent_f: F64, dom: tuple[I64, npt.NDArray[np.bool_], float]
-) -> None:
-    """Mark the release cells of ``zone`` that this path passed with flux ≥ ``dom[2]``.
-
-    ``dom`` = (release label per cell, dominated flag per cell, flux limit; ≤ 0 = off). Such
-    a cell is *dominated*: the path reaches it with z_δ > 0 (the cell's own path starts with
-    0) and at least that share of its own starting flux 1, so routing it adds little (see
-    ``route_all``).
-    """
-    labels, dominated, limit = dom
-    if limit <= 0.0:
-        return
-    for i in range(n):
-        r, c = ent_i[i, E_ROW], ent_i[i, E_COL]
-        if i > 0 and labels[r, c] == zone and ent_f[i, E_FLUX] >= limit:
-            dominated[r, c] = True
 
 
 @njit(cache=True)

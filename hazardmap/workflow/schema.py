@@ -330,9 +330,7 @@ RUNOUT = derive(
             (int,),
         ),
         # issue 16, session 3: skip dominated release cells; threads of the routing
-        "dominance_flux": Bound(
-            within(0.0, 1.0), "a flux in [0, 1] (0 routes every release cell)"
-        ),
+        "dominance_flux": Bound(within(0.0, 1.0), "a flux in [0, 1] (0 routes every release cell)"),
         "threads": Bound(
             lambda v: isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 1024,
             "an integer number of threads in [0, 1024] (0: all cores)",
