@@ -135,3 +135,36 @@ def test_run__chunked_equals_in_memory(runs: dict[str, Path], tmp_path: Path) ->
     ):
         for name in RUNOUT_LAYERS:
             np.testing.assert_array_equal(a.variables[name][:], b.variables[name][:], name)
+
+
+def test_workflow__dominance_and_threads_keys(write_workflow: Callable[..., Path]) -> None:
+    """Issue 16, session 3: ``dominance_flux`` (0 = every cell) and ``threads`` (0 = all)."""
+    wf = load_workflow(write_workflow(BASE + "[runout]\ndominance_flux = 0.5\nthreads = 2\n"))
+    assert wf.runout is not None
+    assert (wf.runout.dominance_flux, wf.runout.threads) == (0.5, 2)
+    assert (RunoutParams().dominance_flux, RunoutParams().threads) == (0.0, 1)
+    for bad, match in (
+        ("dominance_flux = 1.5", r"a flux in \[0, 1\]"),
+        ("threads = -1", "number of threads"),
+        ("threads = 1.5", "number of threads"),
+    ):
+        with pytest.raises(WorkflowError, match=match):
+            load_workflow(write_workflow(BASE + "[runout]\n" + bad + "\n"))
+
+
+def test_run__threads_do_not_change_the_layers(tmp_path: Path) -> None:
+    """The same workflow on 1 and 2 threads (with the dominance skip) writes equal layers."""
+    outs = []
+    for t in (1, 2):
+        d = tmp_path / f"t{t}"
+        d.mkdir()
+        extra = f"dominance_flux = 0.3\nthreads = {t}\n"
+        (d / "wf.toml").write_text(BASE.replace('"geotiff", "png", "gpkg"', "") + RUNOUT + extra)
+        outs.append(run_workflow(load_workflow(d / "wf.toml")).out_dir)
+    with (
+        netCDF4.Dataset(outs[0] / "hazard.nc") as a,
+        netCDF4.Dataset(outs[1] / "hazard.nc") as b,
+    ):
+        for name in RUNOUT_LAYERS:
+            np.testing.assert_array_equal(a.variables[name][:], b.variables[name][:], name)
+        assert int((a.variables["exposure_class"][:] == ExposureClass.TRAP).sum()) > 0
