@@ -43,8 +43,9 @@ from hazardmap.kernels import connectivity as kconn
 from hazardmap.kernels import runout as kr
 from hazardmap.kernels.classification import HazardClass
 
-#: Largest grid a chunked run gathers for the runout (8192², ~150 B per cell at worst: the
-#: DEM, labels, the results and the kernel's 80 B/cell output stack on a grid-wide window).
+#: Largest grid a chunked run gathers for the runout (8192², ~160 B per cell at worst: the
+#: DEM, labels, the results and the kernel's 88 B/cell output stack per thread on a
+#: grid-wide window).
 MAX_GATHERED_CELLS = 8192 * 8192
 
 F64 = npt.NDArray[np.float64]
