@@ -214,18 +214,22 @@ def write_pngs(ds: xr.Dataset, stage: Path, stats: dict[str, dict[str, Any]]) ->
 def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str, Any]) -> None:
     """Write every format ``out`` asks for into ``stage`` (NetCDF first, see write_run)."""
     steps = [f for f in FORMAT_ORDER if f in out.formats]
-    # The NetCDF (zlib, single-threaded in HDF5) is written in a second thread while GDAL
-    # writes the GeoTIFFs: both release the GIL, so on two cores they overlap.
-    netcdf: Future[None] | None = None
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="netcdf") as pool:
+    # The NetCDF (HDF5 chunks deflated in threads) and the GeoTIFFs (GDAL) are written in
+    # worker threads while the pictures, zones and hand-offs are drawn in this one: HDF5,
+    # zlib, GDAL and PIL's PNG encoder release the GIL, so the writers overlap (issue 13).
+    with ThreadPoolExecutor(max_workers=2, thread_name_prefix="writer") as pool:
+        background: list[Future[None]] = []
         if "netcdf" in steps and not (stage / "hazard.nc").exists():
-            netcdf = pool.submit(_write_netcdf, ds, stage / "hazard.nc", out.netcdf_compression)
-        others = [f for f in steps if f != "netcdf"]
+            background.append(
+                pool.submit(_write_netcdf, ds, stage / "hazard.nc", out.netcdf_compression)
+            )
+        if "geotiff" in steps:
+            background.append(pool.submit(_timed_format, ds, "geotiff", stage, out, summary))
+        others = [f for f in steps if f not in ("netcdf", "geotiff")]
         for fmt in tqdm(others, desc="writing", disable=None, leave=False):
-            with step(f"wrote {fmt}"):
-                _write_format(ds, fmt, stage, out, summary["scenarios"])
-        if netcdf is not None:
-            netcdf.result()
+            _timed_format(ds, fmt, stage, out, summary)
+        for future in background:
+            future.result()
     if "geotiff" in steps:
         with step("wrote the QGIS project"):
             write_qgis_files(ds, stage)
@@ -233,6 +237,13 @@ def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str,
         write_comparison_csv(summary["scenarios"], stage / "comparison.csv")
         append_exposure_rows(summary["scenarios"], stage / "comparison.csv")  # issue 16
     write_json(summary, stage / "summary.json")
+
+
+def _timed_format(
+    ds: xr.Dataset, fmt: str, stage: Path, out: OutputConfig, summary: dict[str, Any]
+) -> None:
+    with step(f"wrote {fmt}"):
+        _write_format(ds, fmt, stage, out, summary["scenarios"])
 
 
 def write_qgis_files(ds: xr.Dataset, stage: Path) -> None:

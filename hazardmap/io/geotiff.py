@@ -65,6 +65,9 @@ COG_OPTIONS: dict[str, Any] = {
     "num_threads": "ALL_CPUS",
 }
 
+#: Layers up to this size are compressed in one thread (issue 13: 2 loaded cores, 555×490
+#: COG copy 27 ms in one thread, 41 ms on ALL_CPUS; 2048² 0.34 s vs 0.53 s).
+SMALL_COG_CELLS = 2048 * 2048
 #: Layers holding angles on a circle (degrees): overviews pick, never average, them
 #: (from the layer catalogue).
 CIRCULAR_LAYERS = frozenset(name for name, lay in LAYERS.items() if lay.circular)
@@ -204,6 +207,8 @@ def copy_cog(
     :data:`COG_OPTIONS`, read at call time).
     """
     opts = COG_OPTIONS if options is None else options
+    if src.width * src.height <= SMALL_COG_CELLS:  # threads cost more than they save
+        opts = {k: v for k, v in opts.items() if k != "num_threads"}
     rasterio.shutil.copy(src, str(path), driver="COG", overview_resampling=resampling, **opts)
 
 

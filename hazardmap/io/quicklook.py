@@ -29,6 +29,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import Colormap, LinearSegmentedColormap, ListedColormap, TwoSlopeNorm
 from matplotlib.figure import Figure
+from matplotlib.image import AxesImage
 from matplotlib.patches import FancyArrowPatch, Patch, Rectangle
 
 from hazardmap.fields.layers import (
@@ -61,6 +62,9 @@ FOOTER_LINE_IN = 0.15
 MAX_MAP_HEIGHT_IN = 8.0
 DPI = 130
 FOOTER_CHARS = 120  #: footer lines are wrapped at this many characters
+RATIO_ALPHA = 0.75  #: opacity of the stress ratio over the hillshade
+#: PNG deflate level (issue 13): 3 encodes ~3× faster than PIL's default 6 for ~8 % bytes.
+PNG_COMPRESS_LEVEL = 3
 
 #: WGS 84 semi-major axis (m) and first eccentricity squared.
 WGS84_A_M = 6378137.0
@@ -231,6 +235,11 @@ def _layout(extent: Extent, title: str, info: MapInfo) -> _Layout:
 
 def draw_base(ax: Axes, shade: npt.NDArray[np.floating], extent: Extent) -> None:
     """Hatched light-grey background (outside the DEM) under the hillshade."""
+    draw_rgba(ax, shade_rgba(shade), extent)
+
+
+def draw_background(ax: Axes, extent: Extent) -> None:
+    """The hatched light-grey rectangle (outside the DEM) under every map image."""
     ax.add_patch(
         Rectangle(
             (extent[0], extent[2]),
@@ -243,17 +252,52 @@ def draw_base(ax: Axes, shade: npt.NDArray[np.floating], extent: Extent) -> None
             zorder=-1,
         )
     )
-    ax.imshow(
-        np.where(np.isfinite(shade), shade, np.nan),
-        cmap="gray",
-        vmin=0,
-        vmax=1,
-        extent=extent,
-        interpolation="nearest",
-        aspect="auto",
-    )
+
+
+def draw_rgba(ax: Axes, rgba: npt.NDArray[np.float32], extent: Extent) -> AxesImage:
+    """The hatched background and ONE pre-blended RGBA image over it (issue 13: one image
+    instead of several overlaid with alpha draws ~3× faster, same colours)."""
+    draw_background(ax, extent)
+    image = ax.imshow(rgba, extent=extent, interpolation="nearest", aspect="auto")
     ax.set_xlim(extent[0], extent[1])
     ax.set_ylim(extent[2], extent[3])
+    return image
+
+
+def shade_rgba(shade: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]:
+    """The hillshade as grey RGBA in [0, 1]: opaque where finite, transparent elsewhere."""
+    finite = np.isfinite(shade)
+    grey = np.clip(np.where(finite, shade, 0.0), 0.0, 1.0).astype(np.float32)
+    return np.stack([grey, grey, grey, finite.astype(np.float32)], axis=-1)
+
+
+def blend_over(
+    base: npt.NDArray[np.float32], over: npt.NDArray[np.float32]
+) -> npt.NDArray[np.float32]:
+    """Porter–Duff "over" of two straight-alpha RGBA images in [0, 1], (y, x, 4)."""
+    a_o = over[..., 3:]
+    a_b = base[..., 3:] * (1.0 - a_o)
+    alpha = a_o + a_b
+    rgb = (over[..., :3] * a_o + base[..., :3] * a_b) / np.where(alpha > 0, alpha, 1.0)
+    return np.concatenate([rgb, alpha], axis=-1).astype(np.float32)
+
+
+def class_rgba(
+    hazard: npt.NDArray[np.uint8], alpha: float = CLASS_ALPHA
+) -> npt.NDArray[np.float32]:
+    """Hazard classes as RGBA at ``alpha`` (catalogue colours); nodata transparent."""
+    lut = np.zeros((256, 4), dtype=np.float32)
+    for k in MAP_CLASSES:
+        lut[k] = _rgba(CLASS_COLOURS[k])
+        lut[k, 3] *= alpha
+    return lut[np.asarray(hazard, dtype=np.uint8)]
+
+
+def draw_classes(
+    ax: Axes, shade: npt.NDArray[np.floating], hazard: npt.NDArray[np.uint8], extent: Extent
+) -> None:
+    """:func:`draw_base` + :func:`class_overlay` as one blended image (same look, faster)."""
+    draw_rgba(ax, blend_over(shade_rgba(shade), class_rgba(hazard)), extent)
 
 
 def finish_map(ax: Axes, extent: Extent, width_m: float | None, geographic: bool) -> None:
@@ -316,8 +360,7 @@ def quicklook(
     """
     info = info or MapInfo()
     lay = _layout(extent, title, info)
-    draw_base(lay.ax, shade, extent)
-    class_overlay(lay.ax, hazard, extent)
+    draw_classes(lay.ax, shade, hazard, extent)
     finish_map(lay.ax, extent, width_m, info.geographic)
     legend_ax = lay.fig.add_axes(lay.foot)
     legend_ax.set_axis_off()
@@ -329,8 +372,15 @@ def quicklook(
         frameon=False,
         columnspacing=1.2,
     )
-    lay.fig.savefig(path, format="png", metadata=info.png_metadata(title))
+    save_png(lay.fig, path, info.png_metadata(title))
     return lay.fig
+
+
+def save_png(fig: Figure, path: Path, metadata: dict[str, str] | None = None) -> None:
+    """``fig`` as PNG at :data:`PNG_COMPRESS_LEVEL` with ``metadata`` text chunks."""
+    fig.savefig(
+        path, format="png", metadata=metadata, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL}
+    )
 
 
 def stress_ratio_cmap() -> Colormap:
@@ -381,16 +431,12 @@ def stress_ratio_map(
     info = info or MapInfo()
     lo, hi = ratio_range or stress_ratio_range(ratio)
     lay = _layout(extent, title, info)
-    draw_base(lay.ax, shade, extent)
-    image = lay.ax.imshow(
-        np.ma.masked_invalid(ratio),
-        cmap=stress_ratio_cmap(),
-        norm=TwoSlopeNorm(vcenter=1.0, vmin=lo, vmax=hi),
-        alpha=0.75,
-        extent=extent,
-        interpolation="nearest",
-        aspect="auto",
-    )
+    norm, cmap = TwoSlopeNorm(vcenter=1.0, vmin=lo, vmax=hi), stress_ratio_cmap()
+    over = np.asarray(cmap(norm(np.ma.masked_invalid(ratio))), dtype=np.float32)
+    over[..., 3] *= RATIO_ALPHA
+    image = draw_rgba(lay.ax, blend_over(shade_rgba(shade), over), extent)
+    image.set_cmap(cmap)  # an RGBA image ignores both when drawn; the colour bar reads them
+    image.set_norm(norm)
     finish_map(lay.ax, extent, width_m, info.geographic)
     x, y, w, h = lay.foot
     cax = lay.fig.add_axes((x + 0.15 * w, y + 0.66 * h, 0.7 * w, 0.26 * h))
@@ -404,7 +450,7 @@ def stress_ratio_map(
     bar.set_label(
         "τ/τ*  (> 1: the collapsed weak layer stays fluid, the slab can glide)", fontsize=9
     )
-    lay.fig.savefig(path, format="png", metadata=info.png_metadata(title))
+    save_png(lay.fig, path, info.png_metadata(title))
     return lay.fig
 
 
