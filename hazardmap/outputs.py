@@ -34,7 +34,7 @@ from tqdm.auto import tqdm
 from hazardmap.fields import terrain as ft
 from hazardmap.fields.backend import is_lazy
 from hazardmap.fields.change import with_changes
-from hazardmap.fields.grid import cell_sizes, grid_crs
+from hazardmap.fields.grid import CellSizes, cell_sizes, grid_crs
 from hazardmap.fields.layers import TERRAIN_LAYERS, geotiff_standard
 from hazardmap.fields.layers import layer as catalogue_layer  # issue 16
 from hazardmap.fields.season import season_geotiff_layers
@@ -46,6 +46,7 @@ from hazardmap.io.jsonfile import write_json
 from hazardmap.io.netcdf import open_result
 from hazardmap.io.staging import staged_directory
 from hazardmap.io.vector import write_zones_gpkg
+from hazardmap.kernels.terrain import hillshade as kernel_hillshade
 from hazardmap.progress import step
 from hazardmap.statistics import all_statistics, change_counts, write_comparison_csv
 from hazardmap.version import __version__
@@ -253,11 +254,30 @@ def write_qgis_files(ds: xr.Dataset, stage: Path) -> None:
 
     if not is_lazy(ds["elevation"]):  # a chunked run's elevation stays on disk: no shade
         (stage / "terrain").mkdir(exist_ok=True)
-        shade = ds["elevation"].copy(data=ft.hillshade(ds["elevation"], cell_sizes(ds)))
+        shade = ds["elevation"].copy(data=hillshade_strips(ds["elevation"], cell_sizes(ds)))
         shade.name = "hillshade"
         shade.attrs = {"long_name": "hillshade (sun from NW, 45°)", "units": "1"}
         geotiff.write_geotiff(shade, stage / "terrain" / "hillshade.tif", _tags(ds))
     write_run_project(ds, stage)
+
+
+#: Rows per strip of :func:`hillshade_strips` (issue 13: bounded temporaries).
+HILLSHADE_ROWS = 256
+
+
+def hillshade_strips(dem: xr.DataArray, sizes: CellSizes) -> npt.NDArray[np.float32]:
+    """:func:`hazardmap.fields.terrain.hillshade` of an in-memory DEM, computed in strips of
+    :data:`HILLSHADE_ROWS` rows with a one-row halo: the same values (the Horn stencil is
+    3 × 3) without the full-grid float temporaries (the peak RSS of a run was here)."""
+    z = np.asarray(dem.values, np.float32)
+    out = np.empty(z.shape, np.float32)
+    ny = z.shape[0]
+    for r0 in range(0, ny, HILLSHADE_ROWS):
+        r1 = min(ny, r0 + HILLSHADE_ROWS)
+        a, b = max(0, r0 - 1), min(ny, r1 + 1)
+        part = kernel_hillshade(z[a:b], sizes.dx_m[a:b], sizes.dy_m[a:b])
+        out[r0:r1] = part[r0 - a : r1 - a]
+    return out
 
 
 def _write_netcdf(ds: xr.Dataset, path: Path, codec: str) -> None:

@@ -65,11 +65,10 @@ COG_OPTIONS: dict[str, Any] = {
     "num_threads": "ALL_CPUS",
 }
 
-#: Layers up to this size are compressed in one thread (issue 13: 2 loaded cores, 555×490
-#: COG copy 27 ms in one thread, 41 ms on ALL_CPUS; 2048² 0.34 s vs 0.53 s).
-SMALL_COG_CELLS = 2048 * 2048
-#: Layers holding angles on a circle (degrees): overviews pick, never average, them
-#: (from the layer catalogue).
+#: Issue 13: layers up to this size are compressed in one thread (2 loaded cores: 555×490
+#: 27 ms vs 41 ms on ALL_CPUS, 2048² 0.34 vs 0.53 s); rows per strip put into /vsimem.
+SMALL_COG_CELLS, ENCODE_ROWS = 2048 * 2048, 1024
+#: Layers holding angles on a circle (degrees, catalogue): overviews pick, never average.
 CIRCULAR_LAYERS = frozenset(name for name, lay in LAYERS.items() if lay.circular)
 
 # --------------------------------------------------------------------------- GeoTIFF
@@ -164,12 +163,14 @@ def write_geotiff(da: xr.DataArray, path: Path, tags: Mapping[str, str] | None =
     if is_lazy(da):
         _write_geotiff_blocks(da, path, profile, band_tags, dict(tags or {}))
     else:
-        values = np.asarray(da.values)
-        if not categorical:
-            band_tags.update(band_statistics(values.astype(np.float32)))
+        values, nx = np.asarray(da.values), da.shape[1]
+        if not categorical:  # no float32 copy of a float32 layer (issue 13: peak RSS)
+            band_tags.update(band_statistics(np.asarray(values, np.float32)))
         with MemoryFile() as mem:
             with mem.open(**profile) as src:
-                src.write(_encode(values, categorical), 1)
+                for r0 in range(0, values.shape[0], ENCODE_ROWS):  # bounded temporaries
+                    part = values[r0 : r0 + ENCODE_ROWS]
+                    src.write(_encode(part, categorical), 1, window=Window(0, r0, nx, len(part)))
                 _band_metadata(src, da, band_tags, dict(tags or {}))
             with mem.open() as src:
                 copy_cog(src, path, overview_resampling(da))

@@ -1,4 +1,5 @@
-"""Issue 13: small layers are compressed in one thread; the file is the same bytes."""
+"""Issue 13: small layers compressed in one thread, layers put into memory in strips: the
+file is the same bytes."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from rasterio.io import MemoryFile
 from rasterio.transform import from_origin
 
 from hazardmap.io import geotiff
+from hazardmap.synthetic import synthetic_dem
 
 
 def _copy(path: Path) -> bytes:
@@ -38,3 +40,21 @@ def test_one_thread_for_small_layers_writes_the_same_file(
         assert src.overviews(1) == [2]
         assert src.tags(ns="IMAGE_STRUCTURE")["LAYOUT"] == "COG"
         assert src.read(1)[100, 100] == pytest.approx(50.0 * (100 * 280 + 100) / (300 * 280 - 1))
+
+
+def test_layer_put_into_memory_in_strips_is_the_same_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    dem = synthetic_dem("valley", shape=(50, 40))
+    values = dem.values.copy()
+    values[10:12, 5:9] = np.nan  # nodata across a strip border
+    dem = dem.copy(data=values)
+    dem.attrs = {"units": "m", "long_name": "elevation"}
+    geotiff.write_geotiff(dem, tmp_path / "whole.tif")
+    monkeypatch.setattr(geotiff, "ENCODE_ROWS", 11)  # 50 rows = 4 strips of 11 + 6
+    geotiff.write_geotiff(dem, tmp_path / "strips.tif")
+    assert (tmp_path / "whole.tif").read_bytes() == (tmp_path / "strips.tif").read_bytes()
+    with rasterio.open(tmp_path / "strips.tif") as src:
+        got = src.read(1)
+    assert (got == geotiff.FLOAT_NODATA).sum() == 8
+    np.testing.assert_array_equal(got[np.isfinite(values)], values[np.isfinite(values)])
