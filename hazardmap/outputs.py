@@ -18,7 +18,6 @@ All files go into a staging directory that becomes the output directory only whe
 
 from __future__ import annotations
 
-import csv
 import logging
 import time
 from collections.abc import Callable
@@ -36,7 +35,6 @@ from hazardmap.fields.backend import is_lazy
 from hazardmap.fields.change import with_changes
 from hazardmap.fields.grid import CellSizes, cell_sizes, grid_crs
 from hazardmap.fields.layers import TERRAIN_LAYERS, geotiff_standard
-from hazardmap.fields.layers import layer as catalogue_layer  # issue 16
 from hazardmap.fields.season import season_geotiff_layers
 from hazardmap.io import geotiff
 from hazardmap.io import netcdf as nc_writer
@@ -48,7 +46,13 @@ from hazardmap.io.staging import staged_directory
 from hazardmap.io.vector import write_zones_gpkg
 from hazardmap.kernels.terrain import hillshade as kernel_hillshade
 from hazardmap.progress import step
-from hazardmap.statistics import all_statistics, change_counts, write_comparison_csv
+from hazardmap.statistics import (
+    all_statistics,
+    change_counts,
+    exposure_statistics,
+    write_comparison_csv,
+    write_exposure_rows,
+)
 from hazardmap.version import __version__
 from hazardmap.workflow import OutputConfig, Workflow, resolved_workflow, scenario_parameters
 
@@ -75,7 +79,7 @@ def summarise(ds: xr.Dataset, wf: Workflow | None, seconds: float) -> dict[str, 
             **st,
         }
         if "exposure_class" in ds:  # issue 16
-            scenarios[name]["exposure_area_m2"] = exposure_areas(ds, name, sizes.area_m2)
+            scenarios[name]["exposure_area_m2"] = exposure_statistics(ds, name, sizes)
     summary: dict[str, Any] = {
         "hazardmap_version": __version__,
         "workflow": resolved_workflow(wf) if wf else None,
@@ -236,7 +240,13 @@ def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str,
             write_qgis_files(ds, stage)
     if ds.sizes.get("scenario", 0) >= 2:
         write_comparison_csv(summary["scenarios"], stage / "comparison.csv")
-        append_exposure_rows(summary["scenarios"], stage / "comparison.csv")  # issue 16
+        exposure = {
+            n: s["exposure_area_m2"]
+            for n, s in summary["scenarios"].items()
+            if "exposure_area_m2" in s
+        }
+        valid = {n: s.get("valid_area_m2") or 0.0 for n, s in summary["scenarios"].items()}
+        write_exposure_rows(exposure, valid, stage / "comparison.csv")  # issue 16
     write_json(summary, stage / "summary.json")
 
 
@@ -340,25 +350,3 @@ def write_per_tile(stage: Path, tiles: list[Path]) -> None:
     for tif in sorted(p for p in stage.rglob("*.tif") if "tiles" not in p.relative_to(stage).parts):
         rel = tif.relative_to(stage).with_suffix("")
         cut_to_tiles(tif, tiles, stage / "tiles" / rel)
-
-
-# --- issue 16: exposure classes (runout of the triggerable zones, traps) ---
-
-
-def exposure_areas(ds: xr.Dataset, name: str, area_m2: npt.NDArray[np.float64]) -> dict[str, float]:
-    """Area (m²) per ``exposure_class`` of one scenario (per-row cell areas; lazy-safe)."""
-    ex = ds["exposure_class"].sel(scenario=name)
-    area = xr.DataArray(area_m2, dims=("y",), coords={"y": ds["y"]})
-    classes = catalogue_layer("exposure_class").classes
-    return {c.meaning: float((area * (ex == c.value)).sum()) for c in classes}
-
-
-def append_exposure_rows(scenarios: dict[str, dict[str, Any]], path: Path) -> None:
-    """comparison.csv: rows of group ``exposure_class`` (area and % of the valid area)."""
-    with path.open("a", newline="") as fh:
-        w = csv.writer(fh)
-        for name, s in scenarios.items():
-            valid = s.get("valid_area_m2") or 0.0
-            for key, value in s.get("exposure_area_m2", {}).items():
-                pct = 100.0 * value / valid if valid else 0.0
-                w.writerow([name, "exposure_class", key, f"{value:.2f}", f"{pct:.4f}"])

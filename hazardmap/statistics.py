@@ -68,11 +68,18 @@ def _add(total: dict[str, dict[str, float]], part: dict[str, dict[str, float]]) 
             g[k] = g.get(k, 0.0) + v
 
 
+#: Rows per strip when statistics are summed over an in-memory grid.
+STRIP_ROWS = 1024
+
+
 def _blocks(da: xr.DataArray) -> list[tuple[slice, slice]]:
-    """(row, column) slices of a DataArray's dask blocks, or the whole grid in memory."""
+    """(row, column) slices of a DataArray's dask blocks, or full-width strips of
+    :data:`STRIP_ROWS` rows in memory (bounded float64 temporaries: a whole-grid pass cost
+    38 B/cell at the run's peak)."""
     chunks = da.chunks
     if chunks is None:
-        return [(slice(None), slice(None))]
+        n = int(da.shape[-2])
+        return [(slice(r, min(r + STRIP_ROWS, n)), slice(None)) for r in range(0, n, STRIP_ROWS)]
     rows = np.cumsum((0, *chunks[-2]))
     cols = np.cumsum((0, *chunks[-1]))
     return [

@@ -26,10 +26,10 @@ from hazardmap.fields.layers import CLASS_COLOURS, HAZARD_CLASS_LABELS, layer
 from hazardmap.io.quicklook import (
     Extent,
     class_legend_handles,
-    class_overlay,
-    draw_base,
+    draw_classes,
     finish_map,
     map_aspect,
+    save_png,
 )
 from hazardmap.kernels.classification import HazardClass
 
@@ -99,7 +99,7 @@ def area_plot(
     ax.set_title("Triggerable and remote-trigger area per scenario")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, format="png")
+    save_png(fig, path)
     return fig
 
 
@@ -183,8 +183,7 @@ def small_multiples(
     FigureCanvasAgg(fig)
     for i, (name, hz) in enumerate(classes.items()):
         ax = fig.add_subplot(rows, cols, i + 1)
-        draw_base(ax, shade, extent)
-        class_overlay(ax, hz, extent)
+        draw_classes(ax, shade, hz, extent)
         finish_map(ax, extent, width_m, geographic)
         ax.set_title(name, fontsize=10)
         ax.set_xticks([])
@@ -201,7 +200,7 @@ def small_multiples(
     if footer:
         fig.text(0.5, 0.08 / height, footer, ha="center", va="bottom", fontsize=6.5, color="0.3")
     fig.tight_layout(rect=(0, foot / height, 1, 1), h_pad=1.2)
-    fig.savefig(path, format="png")
+    save_png(fig, path)
     return fig
 
 
@@ -246,5 +245,5 @@ def exposure_plot(area_m2: Mapping[str, Mapping[str, float]], path: Path) -> Fig
     ax.grid(alpha=0.3, axis="y")
     ax.set_axisbelow(True)
     fig.tight_layout()
-    fig.savefig(path, format="png")
+    save_png(fig, path)
     return fig
