@@ -33,6 +33,7 @@ import xarray as xr
 from pyproj import CRS
 
 from hazardmap.fields.layers import CLASS_ALPHA, OUTSIDE_COLOUR, stress_ratio_range
+from hazardmap.io.netcdf_bands import write_band_views
 from hazardmap.io.styles import QML_DOCTYPE, layer_renderer, raster_pipe, zones_renderer
 
 #: The QGIS version the project claims (3.22 LTR structure; newer QGIS reads it).
@@ -378,9 +379,13 @@ def write_run_project(
     Groups: one per scenario (in the dataset's order) with the scenario folder's GeoTIFFs
     (``hazard_class`` visible; ``stress_ratio`` with its ramp fitted to the data), then
     "changes"; the ``terrain/`` GeoTIFFs listed below them. ``hillshade`` defaults to
-    ``terrain/hillshade.tif`` and ``zones`` to ``zones.gpkg`` when they exist.
+    ``terrain/hillshade.tif`` and ``zones`` to ``zones.gpkg`` when they exist. Beside a
+    ``hazard.nc``, its band views ``hazard_bands/<variable>.vrt`` (bands named by scenario,
+    :mod:`hazardmap.io.netcdf_bands`) are written too.
     """
     out_dir = Path(out_dir)
+    if (out_dir / "hazard.nc").exists():  # issue 14: QGIS names the NetCDF's bands
+        write_band_views(out_dir / "hazard.nc")
     scenarios = [str(s) for s in ds["scenario"].values] if "scenario" in ds.dims else []
     groups = {s: _scenario_layers(ds, out_dir, s) for s in scenarios}
     groups = {name: members for name, members in groups.items() if members}
