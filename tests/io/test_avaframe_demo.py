@@ -1,0 +1,149 @@
+"""The demo's AvaFrame folder runs in AvaFrame 2.1's com1DFA, unmodified (issue 14).
+
+``workflows/demo.toml`` on the bundled DEM, through :func:`hazardmap.pipeline.run_workflow`,
+with only the ``avaframe`` format and one scenario, ``hs30_nw`` (the wind-loaded lee slopes:
+157 release zones, 16 000 release cells). Its runout (``[runout]``) is switched off: it does
+not touch the hand-off and costs ~25 s. com1DFA then runs on ``avaframe/hs30_nw`` as written
+(DEM at 5 m, the folder's own ``Inputs/CFGs/com1DFACfg.ini``: rho, meshCellSize,
+relThFromFile) with AvaFrame run settings only: ``tEnd`` 2 s and a mass per particle of 20 t
+(``MPPDIR``: about one particle per release cell, the least com1DFA places).
+
+Why not hs40: com1DFA 2.1's particle initialisation grows with the square of the release
+cells (``initializeParticles`` appends each cell's particles with ``np.append``): hs40's
+101 000 release cells took 265 s there alone, ~8 min in all, at any ``tEnd``. A coarser
+``meshCellSize`` in AvaFrame's settings does not help: AvaFrame remeshes the DEM, the nodata
+border grows by up to a coarse cell, and the release vertices one 5 m cell inside it fail
+AvaFrame's own check ("This shape file is at least partially outside of dem extent"). A
+coarse hand-off is written with ``[output.avaframe] mesh_cell_size_m`` instead (then
+AvaFrame does not remesh).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import textwrap
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pyogrio.raw
+import pytest
+import rasterio
+import rasterio.features
+import shapely
+
+from hazardmap.pipeline import run_workflow
+from hazardmap.workflow import load_workflow
+
+PYTHON = os.environ.get("HAZARDMAP_AVAFRAME_PYTHON", "")
+pytestmark = pytest.mark.skipif(
+    not PYTHON or not Path(PYTHON).exists(),
+    reason="HAZARDMAP_AVAFRAME_PYTHON (a Python with AvaFrame's com1DFA) is unset or missing",
+)
+
+DEMO = Path(__file__).resolve().parents[2] / "workflows" / "demo.toml"
+SCENARIO = "hs30_nw"
+#: AvaFrame run settings (in memory; the hand-off's files are not touched).
+SETTINGS = {"tEnd": 2, "massPerParticleDeterminationMethod": "MPPDIR", "massPerPart": 20000}
+
+DRIVER = textwrap.dedent(
+    """
+    import json, sys, time
+    from importlib.metadata import version
+    from avaframe.in3Utils import cfgUtils
+    from avaframe.com1DFA import com1DFA
+
+    ava, settings = sys.argv[1], json.loads(sys.argv[2])
+    cfg_main = cfgUtils.getGeneralConfig()
+    cfg_main["MAIN"]["avalancheDir"] = ava
+    cfg_main["MAIN"]["nCPU"] = "1"
+    cfg_main["FLAGS"]["showPlot"] = "False"
+    cfg_main["FLAGS"]["savePlot"] = "False"
+    cfg = cfgUtils.getModuleConfig(com1DFA, ava, toPrint=False)  # reads Inputs/CFGs
+    for key, value in settings.items():
+        cfg["GENERAL"][key] = str(value)
+    start = time.perf_counter()
+    com1DFA.com1DFAMain(cfg_main, cfgInfo=cfg)
+    info = {k: cfg["GENERAL"][k] for k in ("rho", "meshCellSize", "relThFromFile")}
+    info.update(avaframe=version("avaframe"), seconds=time.perf_counter() - start)
+    print("HAZARDMAP" + json.dumps(info))
+    """
+)
+
+
+def _demo_hand_off(out: Path) -> Path:
+    wf = load_workflow(DEMO)
+    wf = replace(
+        wf,
+        scenarios=tuple(s for s in wf.scenarios if s.name == SCENARIO),
+        output=replace(wf.output, formats=("avaframe",)),
+        runout=None,
+        compare_pairs=(),
+    )
+    return run_workflow(wf, out=out).out_dir / "avaframe" / SCENARIO
+
+
+def _com1dfa(ava: Path, tmp_path: Path) -> dict[str, object]:
+    driver = tmp_path / "driver.py"
+    driver.write_text(DRIVER, encoding="utf-8")
+    proc = subprocess.run(
+        [PYTHON, str(driver), str(ava), json.dumps(SETTINGS)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=tmp_path,
+        check=False,
+    )
+    assert proc.returncode == 0, f"com1DFA failed:\n{(proc.stdout + proc.stderr)[-3000:]}"
+    line = next(x for x in proc.stdout.splitlines() if x.startswith("HAZARDMAP"))
+    info: dict[str, object] = json.loads(line.removeprefix("HAZARDMAP"))
+    return info
+
+
+def _digests(folder: Path) -> dict[str, str]:
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in folder.rglob("*")
+        if p.is_file()
+    }
+
+
+def _peak(ava: Path, kind: str) -> tuple[np.ndarray, rasterio.Affine]:
+    found = sorted((ava / "Outputs" / "com1DFA" / "peakFiles").glob(f"*_{kind}.asc"))
+    assert len(found) == 1, f"expected one {kind} peak file in {ava}: {found}"
+    with rasterio.open(found[0]) as src:
+        return src.read(1, masked=True).filled(np.nan), src.transform
+
+
+def test_com1dfa_runs_the_demo_hand_off_unmodified(tmp_path: Path) -> None:
+    ava = _demo_hand_off(tmp_path / "demo")
+    ours = _digests(ava / "Inputs")
+    start = time.perf_counter()
+    info = _com1dfa(ava, tmp_path)
+    wall = time.perf_counter() - start
+    print(f"com1DFA on the demo's {SCENARIO}: {info['seconds']:.1f} s ({wall:.1f} s with start)")
+    assert str(info["avaframe"]).startswith("2.")
+    assert info["rho"] == "300" and float(str(info["meshCellSize"])) == 5.0  # our override
+    with rasterio.open(ava / "Inputs" / "dem.asc") as src:
+        dem = src.read(1, masked=True).filled(np.nan)
+        dem_transform = src.transform
+    pft, transform = _peak(ava, "pft")
+    assert pft.shape == dem.shape and transform.almost_equals(dem_transform)  # no remeshing
+    flowing = np.nan_to_num(pft) > 0
+    assert np.isfinite(dem[flowing]).all()  # positive flow thickness only inside the DEM
+    assert 0.05 < float(np.nanmax(pft)) < 10.0
+    # it released where the hand-off said: nearly every release cell flows after 2 s
+    _meta, _, geometry, _ = pyogrio.raw.read(ava / "Inputs" / "REL" / "relhs30nw.shp")
+    zones = shapely.from_wkb(geometry)
+    release = rasterio.features.rasterize(zones, out_shape=dem.shape, transform=transform) > 0
+    assert release.sum() > 10_000
+    assert (flowing & release).sum() >= 0.9 * release.sum()
+    pfv, _ = _peak(ava, "pfv")
+    assert float(np.nanmax(pfv)) > 0.5  # and it moves
+    # AvaFrame read the folder as written: it may add work files, but changed none of ours
+    after = _digests(ava / "Inputs")
+    assert {k: after.get(k) for k in ours} == ours
