@@ -5,12 +5,13 @@ CreateMetadataFromOtherVars``) labels each band of a variable on an extra dimens
 ``NETCDF_DIM_<dim>=<value>`` read from the dimension's 1-D coordinate variable, for numeric
 types only: a string (``NC_STRING``) or 2-D ``char`` label variable gives an empty value or
 the band's index, and the driver never sets a band description. QGIS names a NetCDF band
-from that metadata alone (``Band 1 / scenario=``). A PAM sidecar ``hazard.nc.aux.xml``
+from that metadata alone (``Band 1: scenario=``). A PAM sidecar ``hazard.nc.aux.xml``
 with band descriptions is read by GDAL but rewritten without them the first time GDAL
 saves statistics (the netCDF band serialises only statistics and histograms). So the names
-go into a small GDAL VRT per variable, beside the NetCDF in ``hazard_bands/``, that reads
-its bands from ``NETCDF:"../hazard.nc":<variable>`` (relative: the output folder can be
-moved) and gives each band
+go into a small GDAL VRT per variable (in a run: per layer also written as GeoTIFFs),
+beside the NetCDF in ``hazard_bands/``, that reads its bands from
+``NETCDF:"../hazard.nc":<variable>`` (relative: the output folder can be moved) and gives
+each band
 
 - the scenario name (or comparison pair) as its description, and ``scenario=<name>`` and
   the scenario's parameters (the auxiliary coordinates on that dimension) as metadata;
@@ -23,6 +24,7 @@ moved) and gives each band
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from collections.abc import Collection
 from pathlib import Path
 
 import numpy as np
@@ -161,14 +163,15 @@ def banded_variables(ds: xr.Dataset) -> list[str]:
     ]
 
 
-def write_band_views(nc_path: Path) -> list[Path]:
+def write_band_views(nc_path: Path, layers: Collection[str] | None = None) -> list[Path]:
     """Write ``<nc_path's folder>/hazard_bands/<variable>.vrt`` for every banded variable
-    of the NetCDF ``nc_path`` (as stored: read back from the file); returns the paths."""
+    of the NetCDF ``nc_path`` (as stored: read back from the file), or only for those in
+    ``layers`` (a run: the layers it writes as GeoTIFFs); returns the paths written."""
     nc_path = Path(nc_path)
     out_dir = nc_path.parent / BANDS_DIR
     written: list[Path] = []
     with xr.open_dataset(nc_path, engine="netcdf4", mask_and_scale=False) as ds:
-        names = banded_variables(ds)
+        names = [n for n in banded_variables(ds) if layers is None or n in layers]
         if names:
             out_dir.mkdir(exist_ok=True)
         for name in names:

@@ -380,16 +380,17 @@ def write_run_project(
     (``hazard_class`` visible; ``stress_ratio`` with its ramp fitted to the data), then
     "changes"; the ``terrain/`` GeoTIFFs listed below them. ``hillshade`` defaults to
     ``terrain/hillshade.tif`` and ``zones`` to ``zones.gpkg`` when they exist. Beside a
-    ``hazard.nc``, its band views ``hazard_bands/<variable>.vrt`` (bands named by scenario,
-    :mod:`hazardmap.io.netcdf_bands`) are written too.
+    ``hazard.nc``, the band views ``hazard_bands/<layer>.vrt`` of the layers written as
+    GeoTIFFs (bands named by scenario, :mod:`hazardmap.io.netcdf_bands`) are written too.
     """
     out_dir = Path(out_dir)
-    if (out_dir / "hazard.nc").exists():  # issue 14: QGIS names the NetCDF's bands
-        write_band_views(out_dir / "hazard.nc")
     scenarios = [str(s) for s in ds["scenario"].values] if "scenario" in ds.dims else []
     groups = {s: _scenario_layers(ds, out_dir, s) for s in scenarios}
     groups = {name: members for name, members in groups.items() if members}
     changes = sorted((out_dir / "changes").glob("*.tif"))
+    if (out_dir / "hazard.nc").exists():  # issue 14: QGIS names the NetCDF's bands
+        published = {t.stem for s in scenarios for t in (out_dir / s).glob("*.tif")}
+        write_band_views(out_dir / "hazard.nc", published | ({"change"} if changes else set()))
     if changes and "change" in ds:
         groups["changes"] = [
             ProjectLayer(

@@ -116,6 +116,22 @@ def test_series__time_axis_kept_bands_named_by_scenario(tmp_path: Path) -> None:
         assert nc["hazard_class"].dimensions == ("time", "y", "x")
 
 
+def test_run__views_of_the_layers_written_as_geotiffs(run_dir: Path) -> None:
+    views = {p.stem for p in (run_dir / BANDS_DIR).glob("*.vrt")}
+    tifs = {p.stem for p in (run_dir / "hs30").glob("*.tif")}
+    assert list((run_dir / "changes").glob("*.tif"))  # a sweep's pair: change layers
+    assert views == tifs | {"change"} and "hazard_class" in views
+    with netCDF4.Dataset(run_dir / "hazard.nc") as nc:  # more banded layers in the NetCDF
+        assert {"shear_stress", "slab_thickness"} <= set(nc.variables) - views
+
+
+def test_layers__only_those_asked(tmp_path: Path) -> None:
+    ds = map_hazard(synthetic_dem("valley", shape=(20, 30)), {"d1": 0.4, "d2": 0.5})
+    write_netcdf(ds, tmp_path / "hazard.nc")
+    paths = write_band_views(tmp_path / "hazard.nc", {"hazard_class", "slope", "nothing"})
+    assert paths == [tmp_path / BANDS_DIR / "hazard_class.vrt"]
+
+
 def test_no_banded_variable__no_folder(tmp_path: Path) -> None:
     ds = map_hazard(synthetic_dem("valley", shape=(20, 30)), {"d1": 0.4})
     write_netcdf(ds[["elevation", "slope"]], tmp_path / "hazard.nc")
