@@ -35,6 +35,7 @@ from pyproj import CRS
 from hazardmap.fields.layers import CLASS_ALPHA, OUTSIDE_COLOUR, stress_ratio_range
 from hazardmap.io.netcdf_bands import write_band_views
 from hazardmap.io.styles import QML_DOCTYPE, layer_renderer, raster_pipe, zones_renderer
+from hazardmap.io.vector import EXPOSURE_ZONE_CLASSES, exposure_layer_name
 
 #: The QGIS version the project claims (3.22 LTR structure; newer QGIS reads it).
 QGIS_PROJECT_VERSION = "3.22.0-Białowieża"
@@ -233,11 +234,18 @@ class _Builder:
         _tree_layer(group, ident, layer.title, source, layer.visible, "gdal")
         self.order.append(ident)
 
-    def zones(self, group: ET.Element, group_name: str, gpkg: Path, layer_name: str) -> None:
+    def zones(
+        self,
+        group: ET.Element,
+        group_name: str,
+        gpkg: Path,
+        layer_name: str,
+        renderer: ET.Element | None = None,
+    ) -> None:
         ident = _layer_id(group_name, f"zones_{layer_name}", self.taken)
         source = f"{_relative(gpkg, self.project_dir)}|layername={layer_name}"
         el = _maplayer(ident, f"zones {layer_name}", source, self.srs, "vector")
-        el.append(zones_renderer())
+        el.append(zones_renderer() if renderer is None else renderer)
         ET.SubElement(el, "blendMode").text = "0"
         ET.SubElement(el, "layerOpacity").text = "1"
         self.layers.append(el)
@@ -295,7 +303,8 @@ def write_qgis_project(
             scenario, then "changes"); the first group is checked.
         crs_wkt: the project CRS (the grid's).
         hillshade: a hillshade GeoTIFF drawn beneath everything, grey stretched.
-        zones: a zones GeoPackage; its layers are added on top of their groups.
+        zones: a zones GeoPackage; its layers are added on top of their groups (a
+            scenario's ``<scenario>_exposure`` layer too, styled by exposure class).
         zone_layers: group name → GeoPackage layer (default: layers named like a group).
         title: the project title.
 
@@ -311,10 +320,10 @@ def write_qgis_project(
     tree = ET.SubElement(root, "layer-tree-group")
     ET.SubElement(tree, "customproperties")
     b = _Builder(path.parent, srs, tree, ET.Element("projectlayers"), [], set())
+    known = set(_zone_layer_names(zones)) if zones is not None else set()
     if zones is not None and zone_layers is None:
-        known = set(_zone_layer_names(zones))
         zone_layers = {g: g for g in groups if g in known}
-    _add_groups(b, groups, zones, zone_layers or {})
+    _add_groups(b, groups, zones, zone_layers or {}, known)
     if layers:
         terrain = _tree_group(tree, "terrain", checked=True)
         for layer in layers:
@@ -341,11 +350,15 @@ def _add_groups(
     groups: Mapping[str, Sequence[ProjectLayer]],
     zones: Path | None,
     zone_layers: Mapping[str, str],
+    known: set[str],
 ) -> None:
     for i, (name, members) in enumerate(groups.items()):
         group = _tree_group(b.tree, name, checked=i == 0)
         if zones is not None and name in zone_layers:
             b.zones(group, name, zones, zone_layers[name])
+        if zones is not None and exposure_layer_name(name) in known:  # issue 16
+            exposure = zones_renderer(layer="exposure_class", classes=EXPOSURE_ZONE_CLASSES)
+            b.zones(group, name, zones, exposure_layer_name(name), exposure)
         for layer in members:
             b.raster(group, name, layer)
 

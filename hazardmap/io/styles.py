@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -273,11 +274,14 @@ def _gradient_stops(ramp: Ramp) -> str:
 ZONE_CLASSES = (2, 3)
 
 
-def zones_renderer(field: str = "class") -> ET.Element:
+def zones_renderer(
+    field: str = "class", layer: str = "hazard_class", classes: Sequence[int] = ZONE_CLASSES
+) -> ET.Element:
     """QGIS ``<renderer-v2>`` of a ``zones.gpkg`` layer: filled by ``field`` in class colours.
 
     A *categorized* renderer with one semi-opaque fill per zone class (value, catalogue
-    colour and legend label of ``hazard_class``).
+    colour and legend label of the raster ``layer``: ``hazard_class`` zones, or
+    ``exposure_class`` zones with ``classes`` (3, 2, 1)).
     """
     el = ET.Element(
         "renderer-v2",
@@ -290,15 +294,15 @@ def zones_renderer(field: str = "class") -> ET.Element:
     )
     categories = ET.SubElement(el, "categories")
     symbols = ET.SubElement(el, "symbols")
-    colours = LAYERS["hazard_class"].colours()
-    for i, value in enumerate(ZONE_CLASSES):
+    colours, labels = LAYERS[layer].colours(), LAYERS[layer].labels()
+    for i, value in enumerate(classes):
         ET.SubElement(
             categories,
             "category",
             render="true",
             symbol=str(i),
             value=str(value),
-            label=HAZARD_CLASS_LABELS[value],
+            label=labels[value],
             type="integer",
         )
         symbols.append(_fill_symbol(str(i), colours[value]))
@@ -327,10 +331,13 @@ def _fill_symbol(name: str, rgba: RGBA) -> ET.Element:
     return symbol
 
 
-def zones_qml(field: str = "class") -> str:
-    """A complete QGIS style document of a zones layer (e.g. for a GeoPackage ``layer_styles``)."""
+def zones_qml(
+    field: str = "class", layer: str = "hazard_class", classes: Sequence[int] = ZONE_CLASSES
+) -> str:
+    """A complete QGIS style document of a zones layer (e.g. for a GeoPackage ``layer_styles``);
+    arguments as :func:`zones_renderer`."""
     root = ET.Element("qgis", version=QGIS_VERSION, styleCategories="Symbology")
-    root.append(zones_renderer(field))
+    root.append(zones_renderer(field, layer, classes))
     ET.SubElement(root, "blendMode").text = "0"
     ET.SubElement(root, "layerOpacity").text = "1"
     ET.indent(root)

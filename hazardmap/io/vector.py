@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import logging
 import sqlite3
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -56,7 +55,7 @@ from scipy import ndimage
 from hazardmap.fields.grid import grid_crs
 from hazardmap.fields.layers import layer as layer_meta
 from hazardmap.io.atomic import atomic_file
-from hazardmap.io.styles import QGIS_VERSION, QML_DOCTYPE, zones_qml
+from hazardmap.io.styles import zones_qml
 from hazardmap.kernels.classification import FLAG_MEANINGS, HazardClass
 
 log = logging.getLogger(__name__)
@@ -249,26 +248,7 @@ def _write_exposure_layers(path: Path, ds: xr.Dataset, crs: str, min_area_m2: fl
 def exposure_zones_qml(field: str = "class") -> str:
     """QGIS style of an exposure zones layer: one fill per class, the colours and legend
     labels of the ``exposure_class`` raster."""
-    meta = layer_meta("exposure_class")
-    colours, labels = meta.colours(), meta.labels()
-    root = ET.Element("qgis", version=QGIS_VERSION, styleCategories="Symbology")
-    el = ET.SubElement(root, "renderer-v2", type="categorizedSymbol", attr=field)
-    el.attrib.update(forceraster="0", symbollevels="0", enableorderby="0")
-    categories = ET.SubElement(el, "categories")
-    symbols = ET.SubElement(el, "symbols")
-    for i, value in enumerate(EXPOSURE_ZONE_CLASSES):
-        ET.SubElement(categories, "category", render="true", symbol=str(i), value=str(value),
-                      label=labels[value], type="integer")  # fmt: skip
-        symbol = ET.SubElement(symbols, "symbol", type="fill", name=str(i), alpha="0.6")
-        fill = ET.SubElement(symbol, "layer", {"class": "SimpleFill", "enabled": "1"})
-        r, g, b, _ = colours[value]
-        for key, v in (("color", f"{r},{g},{b},255"), ("outline_color", f"{r // 2},{g // 2},"
-                       f"{b // 2},255"), ("outline_width", "0.2"), ("style", "solid")):  # fmt: skip
-            ET.SubElement(fill, "prop", k=key, v=v)
-    ET.SubElement(root, "blendMode").text = "0"
-    ET.SubElement(root, "layerOpacity").text = "1"
-    ET.indent(root)
-    return f"{QML_DOCTYPE}\n{ET.tostring(root, encoding='unicode')}\n"
+    return zones_qml(field, "exposure_class", EXPOSURE_ZONE_CLASSES)
 
 
 # --- end issue 16 ---

@@ -51,6 +51,7 @@ RESERVED_NAMES = frozenset(
         "changes",  # outputs.write_geotiffs: change layers per compare pair
         "avaframe",  # io/avaframe export
         "tiles",  # outputs: per-tile GeoTIFFs ([output] per_tile)
+        "hazard_bands",  # io/netcdf_bands.BANDS_DIR: band views of hazard.nc
         "hazard.nc",
         ".hazard.tmp.nc",  # the NetCDF staged for the other writers when netcdf is not asked
         "summary.json",

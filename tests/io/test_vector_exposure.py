@@ -84,3 +84,25 @@ def test_exposure_zones__absent_without_runout(tmp_path: Path) -> None:
         "hs40",
         "layer_styles",
     ]
+
+
+def test_exposure_zones__in_the_qgis_project_styled_by_exposure_class(
+    ds: xr.Dataset, tmp_path: Path
+) -> None:
+    from hazardmap.io.qgis_project import write_qgis_project
+
+    gpkg = tmp_path / "zones.gpkg"
+    vector.write_zones_gpkg(ds, gpkg)
+    groups: dict[str, list] = {"hs40": [], "hs60": []}
+    wkt = ds.rio.crs.to_wkt()
+    qgs = write_qgis_project(tmp_path / "p.qgs", [], groups, wkt, zones=gpkg)
+    root = ET.parse(qgs).getroot()
+    layers = {m.findtext("datasource"): m for m in root.iter("maplayer")}
+    for scen in ("hs40", "hs60"):
+        exposure = layers[f"./zones.gpkg|layername={scen}_exposure"]
+        cats = {c.get("value") for c in exposure.iter("category")}
+        assert cats == {"1", "2", "3"}
+        hazard = layers[f"./zones.gpkg|layername={scen}"]
+        assert {c.get("value") for c in hazard.iter("category")} == {"2", "3"}
+    tree = {g.get("name"): g for g in root.iter("layer-tree-group")}
+    assert len(list(tree["hs40"].iter("layer-tree-layer"))) == 2  # hazard and exposure zones
