@@ -3,7 +3,7 @@ and the CF grid mapping."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -100,27 +100,48 @@ def _scenario_coords(
 
 
 def _depth_stats(depth: xr.DataArray) -> dict[str, _Coord]:
-    """Mean and maximum depth per scenario; skipped when lazy (they would cost a pass)."""
-    if is_lazy(depth) or not bool(np.isfinite(depth.values).any()):
+    """Mean and maximum depth per scenario; skipped when lazy (they would cost a pass).
+
+    Summed in row strips (float64 sums): no full-grid copy or mask at the run's peak.
+    """
+    if is_lazy(depth):
         return {}
-
-    def stat(fn: Callable[[Any], Any]) -> Any:
-        return np.array(
-            [float(fn(depth.isel(scenario=i).values)) for i in range(depth.sizes["scenario"])]
-        )
-
+    stats = [
+        _mean_max(np.asarray(depth.isel(scenario=i).values)) for i in range(depth.sizes["scenario"])
+    ]
+    if not any(np.isfinite(mx) for _, mx in stats):
+        return {}
     return {
         "depth_mean_m": (
             "scenario",
-            stat(np.nanmean),
+            np.array([m for m, _ in stats]),
             {"units": "m", "long_name": "mean vertical snow depth"},
         ),
         "depth_max_m": (
             "scenario",
-            stat(np.nanmax),
+            np.array([mx for _, mx in stats]),
             {"units": "m", "long_name": "maximum vertical snow depth"},
         ),
     }
+
+
+#: Rows per strip of :func:`_mean_max`.
+_STRIP_ROWS = 512
+
+
+def _mean_max(grid: npt.NDArray[np.floating[Any]]) -> tuple[float, float]:
+    """NaN-skipping mean and maximum of a grid (NaN, NaN when no cell is finite)."""
+    total, count, peak = 0.0, 0, -np.inf
+    for r in range(0, grid.shape[0], _STRIP_ROWS):
+        strip = grid[r : r + _STRIP_ROWS]
+        finite = np.isfinite(strip)
+        n = int(np.count_nonzero(finite))
+        if n:
+            values = strip[finite]
+            total += float(values.sum(dtype=np.float64))
+            count += n
+            peak = max(peak, float(values.max()))
+    return (total / count, peak) if count else (float("nan"), float("nan"))
 
 
 def _describe_depth(depth: DepthInput) -> str:
