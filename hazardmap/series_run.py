@@ -35,6 +35,7 @@ from hazardmap.fields.backend import is_lazy
 from hazardmap.fields.layers import ALL_LAYERS, STANDARD_LAYERS
 from hazardmap.fields.season import SeasonProducts
 from hazardmap.io.depth import depth_array
+from hazardmap.io.netcdf import open_read_once
 from hazardmap.io.series import DepthSeries, SeriesSelection, open_depth_series
 from hazardmap.mapping import ScenarioInput, StepMapper, georeference
 from hazardmap.workflow import Scenario, Workflow
@@ -46,10 +47,8 @@ log = logging.getLogger(__name__)
 TIME_ATTRS = {"standard_name": "time", "long_name": "time of the snow-depth step", "axis": "T"}
 #: Temporary directories holding the steps of series runs in this process (removed at exit).
 _WORK_DIRS: list[tempfile.TemporaryDirectory[str]] = []
-#: Bytes per cell and step of the assembled result while it is written (its layers).
-BYTES_PER_CELL_STEP = 40
-#: Memory (bytes) one block of the assembled result may take over all steps.
-BLOCK_BUDGET_BYTES = 256 * 2**20
+#: Block side (cells) of an in-memory run's assembled result: two 512² NetCDF chunks.
+BLOCK_SIDE = 1024
 
 
 def has_series(wf: Workflow) -> bool:
@@ -169,13 +168,13 @@ def _inputs(wf: Workflow, s: Scenario, depth: xr.DataArray, dem: xr.DataArray) -
     )
 
 
-def _block_size(steps: int, dem: xr.DataArray) -> int:
-    """Cells per side of the assembled result's blocks: all steps of a block fit the budget."""
-    side = int(np.sqrt(BLOCK_BUDGET_BYTES / (max(1, steps) * BYTES_PER_CELL_STEP)))
-    side = max(64, min(2048, side // 64 * 64))
+def _block_size(dem: xr.DataArray) -> int:
+    """Cells per side of the assembled result's blocks: :data:`BLOCK_SIDE` (the NetCDF's
+    512² chunk grid, so its writer stores them directly) or the chunked DEM's blocks. The
+    writer computes one step of a block at a time, so the number of steps does not matter."""
     if is_lazy(dem):
-        side = min(side, int(max(dem.data.chunks[0])))
-    return side
+        return int(max(dem.data.chunks[0]))
+    return BLOCK_SIDE
 
 
 def map_series(
@@ -200,7 +199,7 @@ def map_series(
     times = np.array([series.times[k] for series, k in located], dtype="datetime64[ns]")
     season = SeasonProducts((int(dem.shape[0]), int(dem.shape[1])), times)
     steps = Path(work.name) / "steps.nc"
-    block = _block_size(len(wf.scenarios), dem)
+    block = _block_size(dem)
     for i, (s, (series, k)) in enumerate(zip(wf.scenarios, located, strict=True)):
         depth = _step_depth(series, k, dem, s.depth.describe())
         one = mapper.step(s.name, _inputs(wf, s, depth, dem)).compute()
@@ -245,7 +244,7 @@ def _assemble(
 ) -> xr.Dataset:
     """The steps (lazily, from their files), the terrain, the season layers, georeferenced."""
     chunks = {"scenario": 1, "y": block, "x": block}
-    scen = xr.open_dataset(steps_nc, engine="netcdf4", chunks=chunks)
+    scen = open_read_once(steps_nc, chunks)  # each step's chunks are read once, when written
     # the per-step coordinates in memory: lazy coordinates are not written by the NetCDF writer
     scen = scen.assign_coords({str(k): v.compute() for k, v in scen.coords.items() if v.ndim})
     scen = scen.assign_coords(time=("scenario", season.times, dict(TIME_ATTRS)))

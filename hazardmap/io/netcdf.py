@@ -161,8 +161,8 @@ def write_netcdf(ds: xr.Dataset, path: Path, codec: str = "zlib") -> None:
     with h5py.File(path, "r+") if codec == "zlib" else nullcontext() as f:
         for name in (n for n in grids if n not in lazy and f is not None):
             _write_eager(f, name, out[name])
-    if lazy:
-        _write_netcdf_blocks(out, path, lazy, direct=codec == "zlib")
+    if lazy:  # a time series (issue 17): one step at a time
+        _write_netcdf_blocks(out, path, lazy, direct=codec == "zlib", by_step="time" in out.dims)
 
 
 def _write_structure(
@@ -206,7 +206,9 @@ def _write_eager(f: h5py.File, name: str, da: xr.DataArray) -> None:
             hdf5_chunks.write_block(dset, stored, (*idx, r0, 0))
 
 
-def _write_netcdf_blocks(out: xr.Dataset, path: Path, lazy: list[str], direct: bool) -> None:
+def _write_netcdf_blocks(
+    out: xr.Dataset, path: Path, lazy: list[str], direct: bool, by_step: bool = False
+) -> None:
     """Write a dask-backed Dataset block by block: memory bounded by a few blocks.
 
     Each group of blocks (one per core) is computed once for all variables (one dask graph
@@ -214,6 +216,10 @@ def _write_netcdf_blocks(out: xr.Dataset, path: Path, lazy: list[str], direct: b
     pile up in memory) and stored by :func:`hazardmap.io.hdf5_chunks.write_block` (blocks on
     the 512² chunk grid; others by an ordinary HDF5 write), or with netCDF4 unless
     ``direct`` (other codecs than zlib: their HDF5 filter plugins come with netCDF4).
+    ``by_step`` (a time series, issue 17): a group's blocks are computed one step (index of
+    the leading dimensions) at a time, so memory is bounded by one step's blocks, whatever
+    the number of steps; without it every scenario of a block is computed at once (the
+    scenarios share the block's terrain intermediates).
     """
     rows = np.cumsum((0, *out.chunks["y"]))
     cols = np.cumsum((0, *out.chunks["x"]))
@@ -223,19 +229,21 @@ def _write_netcdf_blocks(out: xr.Dataset, path: Path, lazy: list[str], direct: b
         for j in range(len(cols) - 1)
     ]
     group = max(1, os.cpu_count() or 1)
+    units = _step_units(out, lazy) if by_step else [[(n, _all_leading(out[n])) for n in lazy]]
     with h5py.File(path, "r+") if direct else netCDF4.Dataset(path, "a") as f:
         for k in range(0, len(blocks), group):
             part = blocks[k : k + group]
-            tasks = [out[n].data[..., rs, cs] for rs, cs in part for n in lazy]
-            values = compute_in_groups(tasks, group=len(tasks))  # one compute per group
-            for b, (rs, cs) in enumerate(part):
-                for v, name in enumerate(lazy):
-                    block = np.asarray(values[b * len(lazy) + v])
-                    categorical = is_categorical(out[name])
-                    if direct:
-                        _write_block(f[name], block, rs, cs, categorical)
-                    else:
-                        f[name][..., rs, cs] = _netcdf_values(block, categorical)
+            for unit in units:
+                tasks = [out[n].data[(*lead, rs, cs)] for rs, cs in part for n, lead in unit]
+                values = compute_in_groups(tasks, group=len(tasks))  # one compute per group
+                for b, (rs, cs) in enumerate(part):
+                    for v, (name, lead) in enumerate(unit):
+                        block = np.asarray(values[b * len(unit) + v])
+                        categorical = is_categorical(out[name])
+                        if direct:
+                            _write_block(f[name], block, rs, cs, categorical, lead)
+                        else:
+                            f[name][(*lead, rs, cs)] = _netcdf_values(block, categorical)
 
 
 def _netcdf_values(block: npt.NDArray[Any], categorical: bool) -> Any:
@@ -247,14 +255,63 @@ def _netcdf_values(block: npt.NDArray[Any], categorical: bool) -> Any:
 
 
 def _write_block(
-    dset: h5py.Dataset, block: npt.NDArray[Any], rs: slice, cs: slice, categorical: bool
+    dset: h5py.Dataset,
+    block: npt.NDArray[Any],
+    rs: slice,
+    cs: slice,
+    categorical: bool,
+    lead: tuple[slice, ...] = (),
 ) -> None:
     stored = _stored(block, dset.dtype, categorical, finite=True)
-    offset = (0,) * (block.ndim - 2) + (int(rs.start), int(cs.start))
+    starts = [int(s.start or 0) for s in lead] + [0] * (block.ndim - 2 - len(lead))
+    offset = (*starts, int(rs.start), int(cs.start))
     try:
         hdf5_chunks.write_block(dset, stored, offset)
     except ValueError:  # not on the chunk grid: HDF5 filters it (one thread)
-        dset[(..., rs, cs)] = stored
+        dset[(*lead, ..., rs, cs)] = stored
+
+
+# --- issue 17: a time series written one step at a time ---------------------------------------
+Lead = tuple[slice, ...]
+
+
+def _all_leading(da: xr.DataArray) -> Lead:
+    """Every index of the leading (non-spatial) dimensions."""
+    return (slice(None),) * (da.ndim - 2)
+
+
+def _step_units(out: xr.Dataset, lazy: list[str]) -> list[list[tuple[str, Lead]]]:
+    """The lazy variables by step: for each index of the leading dimensions (``time``,
+    ``pair``: step ``k`` of every variable together), each variable's one-step slice; the
+    (y, x) variables with the first step."""
+    units: dict[tuple[int, ...], list[tuple[str, Lead]]] = {}
+    for name in lazy:
+        shape = out[name].shape[:-2]
+        for idx in np.ndindex(*shape):  # one empty index for a (y, x) variable
+            one_step = tuple(slice(i, i + 1) for i in idx)
+            units.setdefault(idx if shape else (0,), []).append((name, one_step))
+    return list(units.values())
+
+
+#: Chunk cache (bytes) per variable of a NetCDF read chunk after chunk, each chunk once.
+READ_ONCE_CACHE_BYTES = 2**20
+
+
+def open_read_once(path: Path, chunks: dict[str, int], **kwargs: Any) -> xr.Dataset:
+    """Open a NetCDF lazily for reading each chunk about once (a series' steps, streamed).
+
+    netCDF-C keeps up to 64 MiB of decoded chunks per variable (its default chunk cache):
+    read once, a series' chunks would stay there, ~one step of every variable per step, up
+    to 64 MiB each. Here each variable's cache is :data:`READ_ONCE_CACHE_BYTES`.
+    """
+    opener: Any = xr.backends.NetCDF4DataStore.open  # untyped in xarray
+    store = opener(path)
+    for var in store.ds.variables.values():
+        var.set_var_chunk_cache(size=READ_ONCE_CACHE_BYTES)
+    return xr.open_dataset(store, chunks=chunks, **kwargs)
+
+
+# --- end issue 17 ------------------------------------------------------------------------------
 
 
 def open_result(path: Path, chunks: dict[str, int] | None = None) -> xr.Dataset:
