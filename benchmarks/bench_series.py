@@ -1,26 +1,32 @@
-"""Benchmark: a 365-step snow-depth time series on the bundled DEM (issue 17).
+"""Benchmark: a 365-step snow-depth time series on the bundled DEM, both backends (issue 17).
 
 Makes a daily series of ``--steps`` steps (default 365) from the bundled synthetic storm
-cycle (data/tirol_wog_hs_series.nc, its 10 days repeated with a seasonal ramp), then times
-``hazardmap run`` on it in a fresh process (NetCDF only: every step, the season products and
-the day-to-day change layers) and records its peak memory. The steps are mapped one after
-another, so the peak should stay near that of a few steps whatever ``--steps``. Prints a
-markdown table and writes ``results/series.json``.
+cycle (data/tirol_wog_hs_series.nc, its 10 days repeated with a seasonal ramp), then runs
+``hazardmap run`` on it (NetCDF only: every step, the season products and the day-to-day
+change layers) in a fresh process per backend, in memory and chunked on dask
+(``--chunk-size``), each also with ``--base-steps`` steps (default 10) in the same run, so
+the memory growth per step is a same-run difference. Records wall time, per-step time, peak
+RSS (the child's own ``ru_maxrss``), peak RSS per DEM cell and hazard.nc size; prints a
+markdown table and writes ``results/series.json`` and ``results/series.md``.
 
-    python benchmarks/bench_series.py --steps 365
-    python benchmarks/bench_series.py --steps 365 --chunks 256   # the dask backend
+``--read-once-result`` also measures the proposed change to ``io.netcdf.open_result`` (the
+reopened hazard.nc read with a 1 MiB chunk cache per variable, as the series' steps are).
+
+    python benchmarks/bench_series.py --steps 365 --chunk-size 256
+    python benchmarks/bench_series.py --steps 24 --base-steps 6       # quick
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import resource
+import os
+import shutil
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -30,6 +36,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 SAMPLE = ROOT / "data" / "tirol_wog_hs_series.nc"
 DEM = ROOT / "data" / "tirol_wog_5m.tif"
+DEM_SHAPE = (555, 490)  # rows, cols
 
 
 def make_series(path: Path, steps: int) -> None:
@@ -58,48 +65,134 @@ def workflow(path: Path, series: Path, out: Path) -> Path:
     return path
 
 
-def run(wf: Path, chunks: int | None) -> tuple[float, float]:
-    """Seconds and peak RSS (MiB) of ``hazardmap run`` in a fresh process."""
-    cmd = [sys.executable, "-m", "hazardmap.cli", "run", str(wf), "--overwrite", "-q"]
-    if chunks is not None:
-        cmd += ["--chunk-size", str(chunks)]
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    start = time.perf_counter()
-    subprocess.run(cmd, check=True, cwd=ROOT)
-    seconds = time.perf_counter() - start
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return seconds, max(peak, before) / 1024
+CHILD = """
+import json, resource, sys, time
+import netCDF4
+from pathlib import Path
+if sys.argv[3] == "1":  # the proposed open_result: a 1 MiB chunk cache per variable
+    import hazardmap.io.netcdf as nc, hazardmap.outputs as outputs
+    original = nc.open_result
+    def open_result(path, chunks=None):
+        old = netCDF4.get_chunk_cache()
+        netCDF4.set_chunk_cache(nc.READ_ONCE_CACHE_BYTES)
+        try:
+            return original(path, chunks)
+        finally:
+            netCDF4.set_chunk_cache(*old)
+    outputs.open_result = open_result
+from hazardmap.cli.main import main
+start = time.perf_counter()
+code = main(["run", sys.argv[1], "--overwrite", "-q", "--chunk-size", sys.argv[2]])
+seconds = time.perf_counter() - start
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+print(json.dumps({"seconds": seconds, "peak_rss_mib": peak, "code": code}))
+"""
+
+
+def run(wf: Path, chunks: int, read_once: bool) -> dict[str, float]:
+    """Seconds and peak RSS (MiB) of ``hazardmap run`` in a fresh process (0: in memory)."""
+    cmd = [sys.executable, "-c", CHILD, str(wf), str(chunks), "1" if read_once else "0"]
+    done = subprocess.run(cmd, check=True, cwd=ROOT, capture_output=True, text=True)
+    result: dict[str, float] = json.loads(done.stdout.strip().splitlines()[-1])
+    return result
+
+
+def measure(tmp: Path, steps: int, chunks: int, read_once: bool) -> dict[str, Any]:
+    """One run of ``steps`` steps: its times, memory and output size."""
+    case = tmp / f"{steps}_{chunks}_{int(read_once)}"
+    case.mkdir()
+    series = case / "hs.nc"
+    make_series(series, steps)
+    out = case / "out"
+    r = run(workflow(case / "season.toml", series, out), chunks, read_once)
+    size = (out / "hazard.nc").stat().st_size / 2**20
+    shutil.rmtree(case)
+    cells = DEM_SHAPE[0] * DEM_SHAPE[1]
+    return {
+        "steps": steps,
+        "backend": f"dask {chunks}" if chunks else "numpy",
+        "open_result_read_once": read_once,
+        "seconds": round(r["seconds"], 1),
+        "seconds_per_step": round(r["seconds"] / steps, 3),
+        "peak_rss_mib": round(r["peak_rss_mib"], 1),
+        "peak_rss_bytes_per_cell": round(r["peak_rss_mib"] * 2**20 / cells),
+        "hazard_nc_mib": round(size, 1),
+    }
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    lines = [
+        "| steps | backend | open_result read-once | s | s/step | peak RSS MiB "
+        "| RSS B/cell | hazard.nc MiB |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['steps']} | {r['backend']} | {'yes' if r['open_result_read_once'] else 'no'} "
+            f"| {r['seconds']} | {r['seconds_per_step']} | {r['peak_rss_mib']} "
+            f"| {r['peak_rss_bytes_per_cell']} | {r['hazard_nc_mib']} |"
+        )
+    return "\n".join(lines)
+
+
+def growth(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Same-run memory growth per extra step, per backend and variant (MiB per step)."""
+    out = []
+    for r in rows:
+        base = [
+            b
+            for b in rows
+            if b["steps"] < r["steps"]
+            and (b["backend"], b["open_result_read_once"])
+            == (r["backend"], r["open_result_read_once"])
+        ]
+        if base:
+            b = base[0]
+            per = (r["peak_rss_mib"] - b["peak_rss_mib"]) / (r["steps"] - b["steps"])
+            out.append(
+                {
+                    "backend": r["backend"],
+                    "open_result_read_once": r["open_result_read_once"],
+                    "steps": [b["steps"], r["steps"]],
+                    "rss_mib_per_extra_step": round(per, 3),
+                    "seconds_ratio": round(r["seconds"] / b["seconds"], 2),
+                }
+            )
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=365)
-    ap.add_argument("--chunks", type=int, default=None, help="block size (dask); default: memory")
+    ap.add_argument("--base-steps", type=int, default=10)
+    ap.add_argument("--chunk-size", type=int, default=256, help="block size of the dask run")
+    ap.add_argument("--read-once-result", action="store_true")
+    ap.add_argument("--name", default="series", help="results/<name>.json and .md")
     args = ap.parse_args()
+    variants = [False, True] if args.read_once_result else [False]
+    rows = []
     with tempfile.TemporaryDirectory(prefix="bench-series-") as tmp:
-        series = Path(tmp) / "hs.nc"
-        make_series(series, args.steps)
-        out = Path(tmp) / "out"
-        seconds, peak = run(workflow(Path(tmp) / "season.toml", series, out), args.chunks)
-        size = (out / "hazard.nc").stat().st_size / 2**20
+        for chunks in (0, args.chunk_size):
+            for read_once in variants:
+                for steps in (args.base_steps, args.steps):
+                    rows.append(measure(Path(tmp), steps, chunks, read_once))
+                    print(json.dumps(rows[-1]), flush=True)
     result = {
-        "steps": args.steps,
-        "chunks": args.chunks,
-        "dem_shape": [555, 490],
-        "seconds": round(seconds, 1),
-        "seconds_per_step": round(seconds / args.steps, 3),
-        "peak_rss_mib": round(peak, 1),
-        "hazard_nc_mib": round(size, 1),
+        "dem_shape": list(DEM_SHAPE),
+        "cores": os.cpu_count(),
+        "note": "machine shared with other helpers' jobs (loaded); one run per case",
+        "runs": rows,
+        "growth": growth(rows),
     }
-    print("| steps | backend | s | s/step | peak RSS MiB | hazard.nc MiB |")
-    print("|---|---|---|---|---|---|")
-    backend = f"dask {args.chunks}" if args.chunks else "numpy"
-    print(
-        f"| {args.steps} | {backend} | {result['seconds']} | {result['seconds_per_step']} "
-        f"| {result['peak_rss_mib']} | {result['hazard_nc_mib']} |"
+    text = table(rows)
+    print(text)
+    (HERE / "results" / f"{args.name}.json").write_text(json.dumps(result, indent=2) + "\n")
+    (HERE / "results" / f"{args.name}.md").write_text(
+        f"# bench_series ({args.steps} steps, bundled DEM {DEM_SHAPE[1]} x {DEM_SHAPE[0]})\n\n"
+        f"{text}\n\nGrowth per extra step (same run):\n\n"
+        + "\n".join(f"- {json.dumps(g)}" for g in result["growth"])
+        + "\n"
     )
-    name = "series.json" if args.chunks is None else f"series_chunks{args.chunks}.json"
-    (HERE / "results" / name).write_text(json.dumps(result, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -11,6 +11,9 @@ or one block of it at a time (chunked runs).
 - ``triggerable_duration``: hours it is triggerable, each step standing for the interval
   until the next step (the last step for the interval before it);
 - ``max_stress_ratio``: the largest τ/τ* over the season.
+
+Their metadata (units, long names, GeoTIFF set, QGIS style) is in the layer catalogue
+(:mod:`hazardmap.fields.layers`, group ``season``).
 """
 
 from __future__ import annotations
@@ -21,24 +24,8 @@ import numpy as np
 import numpy.typing as npt
 import xarray as xr
 
+from hazardmap.fields.layers import cf_attrs, geotiff_standard
 from hazardmap.kernels.classification import HazardClass
-
-SEASON_LAYER_ATTRS: dict[str, dict[str, Any]] = {
-    "first_triggerable": {"long_name": "time at which the cell first becomes triggerable"},
-    "triggerable_steps": {
-        "units": "1",
-        "long_name": "number of time steps at which the cell is triggerable",
-        "comment": "65535 (STEPS_NODATA) where the terrain or the depth is nodata",
-    },
-    "triggerable_duration": {
-        "units": "h",
-        "long_name": "time the cell is triggerable (each step until the next step)",
-    },
-    "max_stress_ratio": {
-        "units": "1",
-        "long_name": "maximum over the time series of tau/tau_star",
-    },
-}
 
 Window = tuple[slice, slice]
 
@@ -101,30 +88,35 @@ class SeasonProducts:
         }
         ds = xr.Dataset(coords={"y": like["y"], "x": like["x"]})
         for name, values in layers.items():
-            ds[name] = (("y", "x"), values, dict(SEASON_LAYER_ATTRS[name]))
+            ds[name] = (("y", "x"), values, cf_attrs(name))
         return ds
 
 
 def season_geotiff_layers(ds: xr.Dataset) -> dict[str, xr.DataArray]:
-    """The season layers of a result as float GeoTIFF layers (NaN: nodata or never).
+    """The season layers of a result as float GeoTIFF layers (NaN: nodata or never), those
+    of the catalogue's GeoTIFF set (``geotiff_standard("season")``), with its attributes.
 
     ``first_triggerable`` becomes ``first_triggerable_day``: days from the series' first
     step (GeoTIFF has no time type); ``triggerable_steps`` a float with NaN for nodata.
     """
     out: dict[str, xr.DataArray] = {}
+    origin = ""
     if "first_triggerable" in ds and "time" in ds.coords:
         start = np.asarray(ds["time"].values).min()
-        onset = ds["first_triggerable"]
-        days = (onset - start) / np.timedelta64(1, "D")
-        out["first_triggerable_day"] = days.astype(np.float32).assign_attrs(
-            units="d", long_name=f"days from {str(start)[:19]} to the first triggerable step"
-        )
+        days = (ds["first_triggerable"] - start) / np.timedelta64(1, "D")
+        out["first_triggerable_day"] = days.astype(np.float32)
+        origin = str(start)[:19]
     if "triggerable_steps" in ds:
         steps = ds["triggerable_steps"]
-        out["triggerable_steps"] = (
-            steps.where(steps != STEPS_NODATA).astype(np.float32).assign_attrs(steps.attrs)
-        )
+        out["triggerable_steps"] = steps.where(steps != STEPS_NODATA).astype(np.float32)
     for name in ("triggerable_duration", "max_stress_ratio"):
         if name in ds:
             out[name] = ds[name].astype(np.float32)
-    return out
+    wanted = geotiff_standard("season")
+    for name, da in out.items():
+        da.name = name
+        da.attrs = cf_attrs(name)
+    if origin:  # the first step's time, which the days count from
+        attrs = out["first_triggerable_day"].attrs
+        attrs["long_name"] = f"{attrs['long_name']} ({origin})"
+    return {n: da for n, da in out.items() if n in wanted}

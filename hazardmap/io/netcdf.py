@@ -297,7 +297,7 @@ def _step_units(out: xr.Dataset, lazy: list[str]) -> list[list[tuple[str, Lead]]
 READ_ONCE_CACHE_BYTES = 2**20
 
 
-def open_read_once(path: Path, chunks: dict[str, int], **kwargs: Any) -> xr.Dataset:
+def open_read_once(path: Path, chunks: dict[str, int] | None, **kwargs: Any) -> xr.Dataset:
     """Open a NetCDF lazily for reading each chunk about once (a series' steps, streamed).
 
     netCDF-C keeps up to 64 MiB of decoded chunks per variable (its default chunk cache):

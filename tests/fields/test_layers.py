@@ -14,6 +14,7 @@ from hazardmap.fields.change import change_layers
 from hazardmap.fields.extent import ForestInput, RoughnessParams
 from hazardmap.fields.hazard import ConnectivityParams
 from hazardmap.fields.runout import RunoutParams
+from hazardmap.fields.season import SeasonProducts, season_geotiff_layers
 from hazardmap.io import geotiff
 from hazardmap.io.styles import class_colours, class_labels, is_categorical
 from hazardmap.mapping import ScenarioInput, map_hazard
@@ -61,7 +62,21 @@ def full_ds() -> xr.Dataset:
         forest=ForestInput(dem.copy(data=np.full(dem.shape, 20.0, np.float32))),
         roughness=RoughnessParams(),
     )
-    return ds.assign(change=change_layers(ds, [("hs40", "hs60w")]))
+    ds = ds.assign(change=change_layers(ds, [("hs40", "hs60w")]))
+    return ds.assign(_season_layers(ds, dem).data_vars)
+
+
+def _season_layers(ds: xr.Dataset, dem: xr.DataArray) -> xr.Dataset:
+    """issue 17: the season products of the two scenarios as two daily steps, and the
+    GeoTIFF form of the onset (``first_triggerable_day``)."""
+    times = np.array(["2026-01-01", "2026-01-02"], dtype="datetime64[ns]")
+    season = SeasonProducts(dem.shape, times)
+    for k, name in enumerate(("hs40", "hs60w")):
+        one = ds.sel(scenario=name)
+        season.add(k, one["hazard_class"].values, one["stress_ratio"].values)
+    out = season.dataset(dem, np.isfinite(ds["slope"].values))
+    tifs = season_geotiff_layers(out.assign_coords(time=("t", times)))
+    return out.assign(first_triggerable_day=tifs["first_triggerable_day"])
 
 
 def test_catalogue__every_written_layer_has_an_entry_with_its_attrs(full_ds: xr.Dataset) -> None:
@@ -70,6 +85,8 @@ def test_catalogue__every_written_layer_has_an_entry_with_its_attrs(full_ds: xr.
     assert set(names) - set(lc.LAYERS) == set()
     for name in names:
         attrs = {k: v for k, v in full_ds[name].attrs.items() if k in lc.cf_attrs(name)}
+        if name == "first_triggerable_day":  # the catalogue's long name + " (<first step>)"
+            attrs["long_name"] = str(attrs["long_name"]).rsplit(" (", 1)[0]
         assert _same(attrs, lc.cf_attrs(name)), name
     assert set(lc.LAYERS) - set(names) == set()  # no entry for a layer nobody writes
 
@@ -101,6 +118,7 @@ def test_catalogue__overview_resampling_and_style_match_the_writers(full_ds: xr.
         "runout_reach": "paletted",  # issue 16
         "exposure_class": "paletted",  # issue 16
         "weak_layer_extent": "paletted",  # issue 15
+        "max_stress_ratio": "pseudocolor",  # issue 17
     }
 
 
@@ -138,3 +156,49 @@ def test_geotiff__colour_table_and_style_come_from_the_catalogue(
     assert class_labels(change)[1] == "newly triggerable"
     qml = tif.with_suffix(".qml").read_text(encoding="utf-8")
     assert 'label="no longer remote trigger"' in qml
+
+
+#: issue 17: the season layers' attributes before they moved into the catalogue, verbatim.
+SEASON_LAYER_ATTRS_BEFORE: dict[str, dict[str, object]] = {
+    "first_triggerable": {"long_name": "time at which the cell first becomes triggerable"},
+    "triggerable_steps": {
+        "units": "1",
+        "long_name": "number of time steps at which the cell is triggerable",
+        "comment": "65535 (STEPS_NODATA) where the terrain or the depth is nodata",
+    },
+    "triggerable_duration": {
+        "units": "h",
+        "long_name": "time the cell is triggerable (each step until the next step)",
+    },
+    "max_stress_ratio": {"units": "1", "long_name": "maximum over the time series of tau/tau_star"},
+}
+
+
+def test_season_layers__attrs_unchanged_and_the_geotiff_set(full_ds: xr.Dataset) -> None:
+    for name, attrs in SEASON_LAYER_ATTRS_BEFORE.items():
+        assert full_ds[name].attrs == attrs, name
+        assert lc.layer(name).group == "season"
+    assert lc.SEASON_LAYERS[0] == "first_triggerable"
+    assert set(lc.geotiff_standard("season")) == {
+        "first_triggerable_day",
+        "triggerable_steps",
+        "triggerable_duration",
+        "max_stress_ratio",
+    }
+    onset = full_ds["first_triggerable_day"]
+    assert onset.attrs["units"] == "d"
+    assert onset.attrs["long_name"].endswith("(2026-01-01T00:00:00)")
+
+
+def test_season_geotiff__max_stress_ratio_styled_from_the_catalogue(
+    full_ds: xr.Dataset, tmp_path: Path
+) -> None:
+    tif = tmp_path / "max_stress_ratio.tif"
+    geotiff.write_geotiff(full_ds["max_stress_ratio"], tif, {})
+    qml = tif.with_suffix(".qml").read_text(encoding="utf-8")
+    assert 'type="singlebandpseudocolor"' in qml and "τ = τ*" in qml
+    steps = full_ds["triggerable_steps"]
+    geotiff.write_geotiff(steps.where(steps != 65535).astype(np.float32), tmp_path / "s.tif", {})
+    assert not (tmp_path / "s.qml").exists()  # no ramp in the catalogue: no style
+    with rasterio.open(tif) as src:
+        assert src.units[0] == "1"
