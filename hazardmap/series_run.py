@@ -129,6 +129,36 @@ def expand_series(wf: Workflow) -> Workflow:
     return replace(wf, scenarios=tuple(steps), compare_pairs=tuple(pairs))
 
 
+def describe_steps(wf: Workflow) -> str:
+    """What ``hazardmap validate`` says a workflow maps: ``"3 scenarios"``, or for a time
+    series the steps its selection picks, e.g. ``"10 time steps (2026-01-10 to
+    2026-01-19)"`` (per series scenario when there are several).
+
+    Raises:
+        WorkflowError: series and other depth scenarios mixed (as :func:`expand_series`).
+        InputDataError: a series that cannot be read or selects nothing.
+    """
+    if not has_series(wf):
+        return f"{len(wf.scenarios)} scenarios"
+    expand_series(wf)  # refuses what a run refuses
+    parts = []
+    for s in wf.scenarios:
+        times = open_scenario_series(s).times
+        first, last = (_shown(t) for t in (times[0], times[-1]))
+        span = first if times.size == 1 else f"{first} to {last}"
+        parts.append(f"{times.size} time step{'' if times.size == 1 else 's'}, {span}")
+    if len(parts) == 1:
+        return parts[0]
+    named = "; ".join(f"{s.name}: {p}" for s, p in zip(wf.scenarios, parts, strict=True))
+    return f"{len(parts)} time series ({named})"
+
+
+def _shown(t: np.datetime64) -> str:
+    """A time as ``validate`` shows it: ISO, without a midnight's ``T00:00:00``."""
+    text: str = pd.Timestamp(t).isoformat()
+    return text.removesuffix("T00:00:00")
+
+
 def _step_depth(series: DepthSeries, k: int, dem: xr.DataArray, source: str) -> xr.DataArray:
     values = series.step(k, dem)
     depth = depth_array(values, dem, source)

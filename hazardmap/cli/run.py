@@ -67,8 +67,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    """Check a workflow and its inputs; print the DEM size as cols x rows (like gdalinfo)."""
+    """Check a workflow and its inputs; print what it maps (the scenarios, or the time steps
+    of a depth time series and their first/last time) and the DEM size as cols x rows (like
+    gdalinfo)."""
     from hazardmap.pipeline import check_formats, load_dem, scenario_inputs
+    from hazardmap.series_run import describe_steps
     from hazardmap.workflow import load_workflow
 
     wf = load_workflow(args.workflow)
@@ -78,8 +81,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     rows, cols = dem.shape
     say(
         args,
-        f"{args.workflow}: OK ({len(wf.scenarios)} scenarios, DEM {cols} x {rows} cells, "
-        "cols x rows)",
+        f"{args.workflow}: OK ({describe_steps(wf)}, DEM {cols} x {rows} cells, cols x rows)",
     )
     return 0
 
