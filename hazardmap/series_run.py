@@ -15,6 +15,7 @@ ready for :func:`hazardmap.outputs.write_run`.
 
 from __future__ import annotations
 
+import gc
 import itertools
 import logging
 import tempfile
@@ -23,7 +24,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import netCDF4
+import dask.array as dsa
+import h5py
 import numpy as np
 import numpy.typing as npt
 import pandas as pd
@@ -34,6 +36,7 @@ from hazardmap.fields import critical_stress as fcs
 from hazardmap.fields.backend import is_lazy
 from hazardmap.fields.layers import ALL_LAYERS, STANDARD_LAYERS
 from hazardmap.fields.season import SeasonProducts
+from hazardmap.io import hdf5_chunks
 from hazardmap.io.depth import depth_array
 from hazardmap.io.netcdf import open_read_once
 from hazardmap.io.series import DepthSeries, SeriesSelection, open_depth_series
@@ -47,6 +50,9 @@ log = logging.getLogger(__name__)
 TIME_ATTRS = {"standard_name": "time", "long_name": "time of the snow-depth step", "axis": "T"}
 #: Temporary directories holding the steps of series runs in this process (removed at exit).
 _WORK_DIRS: list[tempfile.TemporaryDirectory[str]] = []
+#: Encoding of the steps' grids in the temporary steps file (as hazard.nc's: shuffle +
+#: deflate, so :mod:`hazardmap.io.hdf5_chunks` stores each step's chunks directly).
+STEPS_CODEC = {"zlib": True, "complevel": 1, "shuffle": True}
 #: Block side (cells) of an in-memory run's assembled result: two 512² NetCDF chunks.
 BLOCK_SIDE = 1024
 
@@ -228,44 +234,83 @@ def map_series(
     located = [opened.step(s) for s in wf.scenarios]
     times = np.array([series.times[k] for series, k in located], dtype="datetime64[ns]")
     season = SeasonProducts((int(dem.shape[0]), int(dem.shape[1])), times)
-    steps = Path(work.name) / "steps.nc"
     block = _block_size(dem)
+    steps = _StepsFile(Path(work.name) / "steps.nc", len(wf.scenarios), block)
     for i, (s, (series, k)) in enumerate(zip(wf.scenarios, located, strict=True)):
         depth = _step_depth(series, k, dem, s.depth.describe())
         one = mapper.step(s.name, _inputs(wf, s, depth, dem)).compute()
         season.add(i, one["hazard_class"].values[0], one["stress_ratio"].values[0])
-        _append_step(steps, one, i, block)
+        steps.append(i, one)
         log.info("series step %d/%d: %s", i + 1, len(wf.scenarios), s.name)
     return _assemble(steps, block, mapper, season, dem, attrs or {})
 
 
-def _append_step(path: Path, one: xr.Dataset, i: int, block: int) -> None:
-    """Step ``i`` into the one temporary NetCDF of the steps (``scenario`` unlimited)."""
-    one = one.drop_vars("spatial_ref", errors="ignore")
-    if i == 0:
+class _StepsFile:
+    """The steps' grids in one temporary NetCDF of all steps (created at the first step),
+    each step's chunks stored by :func:`hazardmap.io.hdf5_chunks.write_block` (ISA-L
+    shuffle + deflate in threads, as ``hazard.nc``); the steps' scalar coordinates (names,
+    parameters, depth statistics) are kept in memory."""
+
+    def __init__(self, path: Path, steps: int, block: int) -> None:
+        self.path, self.steps, self.block = path, steps, block
+        self.grids: list[str] = []
+        self.scalars: dict[str, list[Any]] = {}
+        self.attrs: dict[str, dict[str, Any]] = {}
+
+    def append(self, i: int, one: xr.Dataset) -> None:
+        """Step ``i`` (a one-scenario Dataset, computed)."""
+        one = one.drop_vars("spatial_ref", errors="ignore")
+        if i == 0:
+            self._create(one)
+        for name, v in one.variables.items():
+            if v.dims == ("scenario",):
+                self.scalars[str(name)].append(v.values[0])
+        with h5py.File(self.path, "r+") as f:
+            for name in self.grids:
+                step = np.asarray(one[name].values)  # booleans stored as int8, as by xarray
+                hdf5_chunks.write_block(f[name], step.astype(f[name].dtype), (i, 0, 0))
+
+    def _create(self, one: xr.Dataset) -> None:
+        n = self.steps
+        shell = xr.Dataset(coords={"y": one["y"], "x": one["x"]})
         encoding: dict[str, dict[str, Any]] = {}
         for name, v in one.variables.items():
-            if v.dtype.kind in "OUS":
-                encoding[str(name)] = {"dtype": str}
+            key = str(name)
+            if v.dims == ("scenario",):
+                self.scalars[key], self.attrs[key] = [], dict(v.attrs)
             elif v.dims == ("scenario", "y", "x"):
-                chunks = (1, min(block, v.shape[1]), min(block, v.shape[2]))
-                encoding[str(name)] = {"zlib": True, "complevel": 1, "chunksizes": chunks}
-        one.to_netcdf(path, engine="netcdf4", unlimited_dims=["scenario"], encoding=encoding)
-        return
-    with netCDF4.Dataset(path, "a") as nc:
-        for name, v in one.variables.items():
-            if "scenario" not in v.dims:
-                continue
-            values = np.asarray(v.values)
-            if values.dtype.kind in "OUS":
-                nc[str(name)][i] = str(values[0])
-            else:  # booleans stored as int8, as xarray stores them
-                step = values[0]
-                nc[str(name)][i, ...] = step.astype(np.int8) if step.dtype == bool else step
+                self.grids.append(key)
+                shape = (n, *v.shape[1:])
+                empty = dsa.empty(shape, dtype=v.dtype, chunks=(1, *v.shape[1:]))
+                shell[key] = (v.dims, empty, dict(v.attrs))
+                chunks = (1, min(self.block, v.shape[1]), min(self.block, v.shape[2]))
+                encoding[key] = {**STEPS_CODEC, "chunksizes": chunks}
+        shell.to_netcdf(self.path, engine="netcdf4", encoding=encoding, compute=False)
+        del shell
+        gc.collect()  # closes xarray's handle on the file
+
+    def opened(self, chunks: dict[str, int]) -> xr.Dataset:
+        """The steps, lazily (each step's chunks read once, when written), with their scalar
+        coordinates; each grid lists them (but ``scenario``) in its CF ``coordinates``, as
+        written before the steps were stored directly."""
+        scen = open_read_once(self.path, chunks).assign_coords(self.coords())
+        listed = " ".join(sorted(n for n in self.scalars if n != "scenario"))
+        for name in self.grids:
+            scen[name].encoding["coordinates"] = listed
+        return scen
+
+    def coords(self) -> dict[str, tuple[str, npt.NDArray[Any], dict[str, Any]]]:
+        """The steps' scalar coordinates, on the ``scenario`` dimension."""
+        out = {}
+        for name, values in self.scalars.items():
+            kind = np.asarray(values[:1]).dtype.kind
+            array = np.array(values, dtype=object if kind in "OUS" else None)
+            out[name] = ("scenario", array, self.attrs[name])
+        return out
 
 
 def _assemble(
-    steps_nc: Path,
+    steps: _StepsFile,
     block: int,
     mapper: StepMapper,
     season: SeasonProducts,
@@ -274,9 +319,7 @@ def _assemble(
 ) -> xr.Dataset:
     """The steps (lazily, from their files), the terrain, the season layers, georeferenced."""
     chunks = {"scenario": 1, "y": block, "x": block}
-    scen = open_read_once(steps_nc, chunks)  # each step's chunks are read once, when written
-    # the per-step coordinates in memory: lazy coordinates are not written by the NetCDF writer
-    scen = scen.assign_coords({str(k): v.compute() for k, v in scen.coords.items() if v.ndim})
+    scen = steps.opened(chunks)
     scen = scen.assign_coords(time=("scenario", season.times, dict(TIME_ATTRS)))
     slope = mapper.terrain["slope"]
     valid = np.asarray(slope.notnull().values) & np.isfinite(season.peak)
