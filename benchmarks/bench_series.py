@@ -172,8 +172,8 @@ def main() -> None:
     variants = [False, True] if args.read_once_result else [False]
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench-series-") as tmp:
-        for chunks in (0, args.chunk_size):
-            for read_once in variants:
+        for read_once in variants:
+            for chunks in (0, args.chunk_size):
                 for steps in (args.base_steps, args.steps):
                     rows.append(measure(Path(tmp), steps, chunks, read_once))
                     print(json.dumps(rows[-1]), flush=True)
