@@ -315,8 +315,9 @@ def open_read_once(path: Path, chunks: dict[str, int] | None, **kwargs: Any) -> 
 
 
 def open_result(path: Path, chunks: dict[str, int] | None = None) -> xr.Dataset:
-    """Open a ``hazard.nc`` (lazily with ``chunks``) with its CRS from the grid mapping."""
-    ds = xr.open_dataset(path, engine="netcdf4", decode_coords="all", chunks=chunks)
+    """Open a ``hazard.nc`` (lazily with ``chunks``) with its CRS from the grid mapping;
+    each chunk is meant to be read about once (:func:`open_read_once`: a small chunk cache)."""
+    ds = open_read_once(path, chunks, decode_coords="all")
     for name in ds.data_vars:
         if "flag_values" in ds[name].attrs and ds[name].dtype != np.uint8:
             ds[name] = ds[name].fillna(FLAG_NODATA).astype(np.uint8)
