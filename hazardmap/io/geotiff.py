@@ -42,6 +42,7 @@ from hazardmap.fields.backend import is_lazy
 from hazardmap.fields.grid import grid_crs
 from hazardmap.fields.layers import FLAG_NODATA, LAYERS
 from hazardmap.io.atomic import atomic_file
+from hazardmap.io.band_stats import BandStats, band_statistics
 from hazardmap.io.styles import class_colours, class_meanings, is_categorical, write_qml
 from hazardmap.io.tiles import tile_names, tile_windows
 
@@ -91,30 +92,6 @@ def overview_resampling(da: xr.DataArray) -> str:
     """Overview resampling of a layer (:func:`resampling_rule`; written as float32 or
     uint8 classes, so only classes are integers)."""
     return resampling_rule(str(da.name), is_categorical(da))
-
-
-def band_statistics(
-    values: npt.NDArray[np.number[Any]], nodata: float | None = None
-) -> dict[str, str]:
-    """GDAL ``STATISTICS_*`` band tags of the valid cells (finite, not ``nodata``).
-
-    The one statistics rule of every GeoTIFF written (layers and per-tile cuts); none if
-    no cell is valid. Mean and standard deviation accumulate in float64.
-    """
-    valid = np.isfinite(values)
-    if nodata is not None and not np.isnan(nodata):
-        valid &= values != nodata
-    finite = values[valid]
-    if finite.size == 0:
-        return {}
-    stats = {
-        "STATISTICS_MINIMUM": float(finite.min()),
-        "STATISTICS_MAXIMUM": float(finite.max()),
-        "STATISTICS_MEAN": float(finite.mean(dtype=np.float64)),
-        "STATISTICS_STDDEV": float(finite.std(dtype=np.float64)),
-        "STATISTICS_VALID_PERCENT": 100.0 * finite.size / values.size,
-    }
-    return {k: repr(v) for k, v in stats.items()}
 
 
 def single_band_profile(
@@ -226,8 +203,7 @@ def _write_geotiff_blocks(
     data = da.data
     rows = np.cumsum((0, *data.chunks[0]))
     cols = np.cumsum((0, *data.chunks[1]))
-    count, total, total_sq = 0, 0.0, 0.0
-    lo, hi = np.inf, -np.inf
+    stats = BandStats()
     try:
         with rasterio.open(
             tmp,
@@ -245,27 +221,8 @@ def _write_geotiff_blocks(
                 window = Window(int(cols[j]), int(rows[i]), block.shape[1], block.shape[0])
                 dst.write(_encode(block, categorical), 1, window=window)
                 if not categorical:
-                    finite = block[np.isfinite(block)].astype(np.float64)
-                    if finite.size:
-                        count += finite.size
-                        total += float(finite.sum())
-                        total_sq += float((finite * finite).sum())
-                        lo, hi = min(lo, float(finite.min())), max(hi, float(finite.max()))
-            if count:
-                mean = total / count
-                band_tags.update(
-                    {
-                        "STATISTICS_MINIMUM": repr(lo),
-                        "STATISTICS_MAXIMUM": repr(hi),
-                        "STATISTICS_MEAN": repr(mean),
-                        "STATISTICS_STDDEV": repr(
-                            float(np.sqrt(max(total_sq / count - mean**2, 0)))
-                        ),
-                        "STATISTICS_VALID_PERCENT": repr(
-                            100.0 * count / (data.shape[0] * data.shape[1])
-                        ),
-                    }
-                )
+                    stats.add(block)
+            band_tags.update(stats.tags())
             _band_metadata(dst, da, band_tags, tags)
         with rasterio.open(tmp) as src:
             copy_cog(src, path, overview_resampling(da))

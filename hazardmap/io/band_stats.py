@@ -1,0 +1,77 @@
+"""GDAL ``STATISTICS_*`` band tags, accumulated block by block (the one statistics rule).
+
+Every GeoTIFF we write carries the minimum, maximum, mean, standard deviation and valid
+percentage of its valid cells (finite, not nodata), as ``gdalinfo -stats`` would report them.
+:class:`BandStats` adds blocks (row strips of an in-memory layer, the dask blocks of a lazy
+one) with Chan et al.'s pairwise update of count, mean and the sum of squared deviations in
+float64 — numerically as stable as a two-pass computation, with block-sized temporaries only
+(a whole-grid ``std`` allocated 8 B/cell at the run's peak).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+#: Rows per strip when a whole in-memory layer is summarised.
+STRIP_ROWS = 512
+
+
+class BandStats:
+    """Running statistics of the valid cells of one band."""
+
+    def __init__(self, nodata: float | None = None) -> None:
+        self.nodata = nodata
+        self.cells = 0  #: every cell seen, valid or not
+        self.count = 0
+        self.mean = 0.0
+        self.m2 = 0.0  #: sum of squared deviations from the mean
+        self.lo, self.hi = math.inf, -math.inf
+
+    def add(self, block: npt.NDArray[np.number[Any]]) -> None:
+        """Add a block of cells (any shape)."""
+        self.cells += block.size
+        valid = np.isfinite(block)
+        if self.nodata is not None and not np.isnan(self.nodata):
+            valid &= block != self.nodata
+        values = block[valid]
+        n = int(values.size)
+        if n == 0:
+            return
+        mean = float(values.mean(dtype=np.float64))
+        dev = values.astype(np.float64) - mean
+        m2 = float(np.dot(dev, dev))
+        total = self.count + n
+        delta = mean - self.mean
+        self.mean += delta * n / total
+        self.m2 += m2 + delta * delta * self.count * n / total
+        self.count = total
+        self.lo, self.hi = min(self.lo, float(values.min())), max(self.hi, float(values.max()))
+
+    def tags(self) -> dict[str, str]:
+        """The ``STATISTICS_*`` tags (none if no cell is valid)."""
+        if self.count == 0:
+            return {}
+        stats = {
+            "STATISTICS_MINIMUM": self.lo,
+            "STATISTICS_MAXIMUM": self.hi,
+            "STATISTICS_MEAN": self.mean,
+            "STATISTICS_STDDEV": math.sqrt(max(self.m2 / self.count, 0.0)),
+            "STATISTICS_VALID_PERCENT": 100.0 * self.count / self.cells,
+        }
+        return {k: repr(float(v)) for k, v in stats.items()}
+
+
+def band_statistics(
+    values: npt.NDArray[np.number[Any]], nodata: float | None = None
+) -> dict[str, str]:
+    """GDAL ``STATISTICS_*`` band tags of the valid cells (finite, not ``nodata``) of a
+    whole band, summed in row strips of :data:`STRIP_ROWS`; none if no cell is valid."""
+    stats = BandStats(nodata)
+    flat = values.reshape(-1, values.shape[-1]) if values.ndim > 1 else values.reshape(1, -1)
+    for r in range(0, flat.shape[0], STRIP_ROWS):
+        stats.add(flat[r : r + STRIP_ROWS])
+    return stats.tags()
