@@ -230,14 +230,19 @@ def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str,
             )
         if "geotiff" in steps:
             background.append(pool.submit(_timed_format, ds, "geotiff", stage, out, summary))
+        if "geotiff" in steps:  # beside the writers: the core the NetCDF frees early
+            with step("wrote the hillshade"):
+                write_hillshade(ds, stage)
         others = [f for f in steps if f not in ("netcdf", "geotiff")]
         for fmt in tqdm(others, desc="writing", disable=None, leave=False):
             _timed_format(ds, fmt, stage, out, summary)
         for future in background:
             future.result()
     if "geotiff" in steps:
+        from hazardmap.io.qgis_project import write_run_project
+
         with step("wrote the QGIS project"):
-            write_qgis_files(ds, stage)
+            write_run_project(ds, stage)
     if ds.sizes.get("scenario", 0) >= 2:
         write_comparison_csv(summary["scenarios"], stage / "comparison.csv")
         exposure = {
@@ -257,18 +262,16 @@ def _timed_format(
         _write_format(ds, fmt, stage, out, summary["scenarios"])
 
 
-def write_qgis_files(ds: xr.Dataset, stage: Path) -> None:
-    """``terrain/hillshade.tif`` (in-memory runs) and ``hazardmap.qgs``, which opens every
-    GeoTIFF styled, grouped by scenario, over the hillshade."""
-    from hazardmap.io.qgis_project import write_run_project
-
-    if not is_lazy(ds["elevation"]):  # a chunked run's elevation stays on disk: no shade
-        (stage / "terrain").mkdir(exist_ok=True)
-        shade = ds["elevation"].copy(data=hillshade_strips(ds["elevation"], cell_sizes(ds)))
-        shade.name = "hillshade"
-        shade.attrs = {"long_name": "hillshade (sun from NW, 45°)", "units": "1"}
-        geotiff.write_geotiff(shade, stage / "terrain" / "hillshade.tif", _tags(ds))
-    write_run_project(ds, stage)
+def write_hillshade(ds: xr.Dataset, stage: Path) -> None:
+    """``terrain/hillshade.tif`` of an in-memory run, the base of ``hazardmap.qgs`` (a
+    chunked run's elevation stays on disk: no shade)."""
+    if is_lazy(ds["elevation"]):
+        return
+    (stage / "terrain").mkdir(exist_ok=True)
+    shade = ds["elevation"].copy(data=hillshade_strips(ds["elevation"], cell_sizes(ds)))
+    shade.name = "hillshade"
+    shade.attrs = {"long_name": "hillshade (sun from NW, 45°)", "units": "1"}
+    geotiff.write_geotiff(shade, stage / "terrain" / "hillshade.tif", _tags(ds))
 
 
 #: Rows per strip of :func:`hillshade_strips` (issue 13: bounded temporaries).
