@@ -42,6 +42,7 @@ from hazardmap.io.avaframe import write_avaframe_all
 from hazardmap.io.geotiff import cut_to_tiles
 from hazardmap.io.jsonfile import write_json
 from hazardmap.io.netcdf import open_result
+from hazardmap.io.netcdf_bands import write_band_views
 from hazardmap.io.staging import staged_directory
 from hazardmap.io.vector import write_zones_gpkg
 from hazardmap.kernels.terrain import hillshade as kernel_hillshade
@@ -108,6 +109,13 @@ def _tags(ds: xr.Dataset) -> dict[str, str]:
     return tags
 
 
+def scenario_geotiff_layers(ds: xr.Dataset, which: str = "standard") -> list[str]:
+    """The scenario layers a run writes as GeoTIFFs (the standard set, or every layer)."""
+    return [
+        n for n in scenario_layer_names(ds) if which == "all" or n in geotiff_standard("scenario")
+    ]
+
+
 def write_geotiffs(ds: xr.Dataset, stage: Path, which: str = "standard") -> None:
     """GeoTIFFs: terrain/, <scenario>/ and changes/ (the standard set, or every layer)."""
     tags = _tags(ds)
@@ -115,9 +123,7 @@ def write_geotiffs(ds: xr.Dataset, stage: Path, which: str = "standard") -> None
     terrain = (*TERRAIN_LAYERS, "forest_cover") if which == "all" else geotiff_standard("terrain")
     for name in geotiff.geotiff_layers(ds, terrain):
         geotiff.write_geotiff(ds[name], stage / "terrain" / f"{name}.tif", tags)
-    layers = [
-        n for n in scenario_layer_names(ds) if which == "all" or n in geotiff_standard("scenario")
-    ]
+    layers = scenario_geotiff_layers(ds, which)
     for scen in tqdm(
         [str(s) for s in ds["scenario"].values], desc="GeoTIFF", disable=None, leave=False
     ):
@@ -238,6 +244,10 @@ def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str,
             _timed_format(ds, fmt, stage, out, summary)
         for future in background:
             future.result()
+    if "netcdf" in steps and "geotiff" not in steps:  # issue 14: bands named by scenario
+        views = {*scenario_geotiff_layers(ds, out.geotiff_layers), "change"}
+        with step("wrote the band views"):
+            write_band_views(stage / "hazard.nc", views)
     if "geotiff" in steps:
         from hazardmap.io.qgis_project import write_run_project
 

@@ -137,3 +137,14 @@ def test_no_banded_variable__no_folder(tmp_path: Path) -> None:
     write_netcdf(ds[["elevation", "slope"]], tmp_path / "hazard.nc")
     assert write_band_views(tmp_path / "hazard.nc") == []
     assert not (tmp_path / BANDS_DIR).exists()
+
+
+def test_netcdf_only_run__band_views_of_the_standard_layers(tmp_path: Path) -> None:
+    (tmp_path / "wf.toml").write_text(WORKFLOW.replace('["netcdf", "geotiff"]', '["netcdf"]'))
+    out = run_workflow(load_workflow(tmp_path / "wf.toml"), out=tmp_path / "o").out_dir
+    assert not list(out.rglob("*.tif"))  # no GeoTIFFs asked, none written
+    views = {p.stem for p in (out / BANDS_DIR).glob("*.vrt")}
+    assert {"hazard_class", "stress_ratio", "change"} <= views
+    assert "shear_stress" not in views  # the standard set, as the GeoTIFFs would be
+    info = _gdalinfo(str(out / BANDS_DIR / "hazard_class.vrt"))
+    assert [b["description"] for b in info["bands"]] == ["hs30", "hs50"]
