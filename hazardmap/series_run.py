@@ -15,7 +15,6 @@ ready for :func:`hazardmap.outputs.write_run`.
 
 from __future__ import annotations
 
-import gc
 import itertools
 import logging
 import tempfile
@@ -38,7 +37,7 @@ from hazardmap.fields.layers import ALL_LAYERS, STANDARD_LAYERS
 from hazardmap.fields.season import SeasonProducts
 from hazardmap.io import hdf5_chunks
 from hazardmap.io.depth import depth_array
-from hazardmap.io.netcdf import open_read_once
+from hazardmap.io.netcdf import open_read_once, write_structure
 from hazardmap.io.series import DepthSeries, SeriesSelection, open_depth_series
 from hazardmap.mapping import ScenarioInput, StepMapper, georeference
 from hazardmap.workflow import Scenario, Workflow
@@ -285,9 +284,7 @@ class _StepsFile:
                 shell[key] = (v.dims, empty, dict(v.attrs))
                 chunks = (1, min(self.block, v.shape[1]), min(self.block, v.shape[2]))
                 encoding[key] = {**STEPS_CODEC, "chunksizes": chunks}
-        shell.to_netcdf(self.path, engine="netcdf4", encoding=encoding, compute=False)
-        del shell
-        gc.collect()  # closes xarray's handle on the file
+        write_structure(shell, encoding, self.path)  # the grids' data: stored step by step
 
     def opened(self, chunks: dict[str, int]) -> xr.Dataset:
         """The steps, lazily (each step's chunks read once, when written), with their scalar

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import gc
 import os
+from collections.abc import Sequence
 from contextlib import nullcontext
 from datetime import UTC, datetime
 from pathlib import Path
@@ -157,7 +158,7 @@ def write_netcdf(ds: xr.Dataset, path: Path, codec: str = "zlib") -> None:
     if codec != "zlib" and not lazy:  # other filters: HDF5 (and its plugins) encode
         out.to_netcdf(path, engine="netcdf4", format="NETCDF4", encoding=encoding)
         return
-    _write_structure(out, encoding, path, grids if codec == "zlib" else lazy)
+    write_structure(out, encoding, path, grids if codec == "zlib" else lazy)
     with h5py.File(path, "r+") if codec == "zlib" else nullcontext() as f:
         for name in (n for n in grids if n not in lazy and f is not None):
             _write_eager(f, name, out[name])
@@ -165,10 +166,11 @@ def write_netcdf(ds: xr.Dataset, path: Path, codec: str = "zlib") -> None:
         _write_netcdf_blocks(out, path, lazy, direct=codec == "zlib", by_step="time" in out.dims)
 
 
-def _write_structure(
-    out: xr.Dataset, encoding: dict[str, dict[str, Any]], path: Path, deferred: list[str]
+def write_structure(
+    out: xr.Dataset, encoding: dict[str, dict[str, Any]], path: Path, deferred: Sequence[str] = ()
 ) -> None:
-    """The whole file but the ``deferred`` variables' data (lazy placeholders, never computed)."""
+    """The whole file but the ``deferred`` variables' data and any lazy variable's (lazy
+    placeholders, never computed): dimensions, coordinates, attributes, chunks, filters."""
     shell = out.copy()
     for name in deferred:
         da = out[name]
