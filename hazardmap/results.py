@@ -38,6 +38,8 @@ RESULT_VARIABLES: dict[str, tuple[str, ...]] = {
     "aspect": ("y", "x"),
     "elevation": ("y", "x"),
 }
+#: What ``compare`` reads when a run wrote it (issue 16: ``[runout]``).
+OPTIONAL_VARIABLES: dict[str, tuple[str, ...]] = {"exposure_class": ("scenario", "y", "x")}
 _CLASS_VALUES = np.array([*(int(k) for k in FLAG_MEANINGS), int(HazardClass.NODATA)])
 
 
@@ -50,7 +52,7 @@ def check_result(path: Path, ds: xr.Dataset) -> None:
     problems = [f"no variable {n!r}" for n in RESULT_VARIABLES if n not in ds]
     problems += [
         f"{n!r} has dimensions {ds[n].dims}, expected {dims}"
-        for n, dims in RESULT_VARIABLES.items()
+        for n, dims in {**RESULT_VARIABLES, **OPTIONAL_VARIABLES}.items()
         if n in ds and ds[n].dims != dims
     ]
     if "hazard_class" in ds:
@@ -95,7 +97,7 @@ def load_result(path: Path) -> xr.Dataset:
         ) from exc
     check_result(path, ds)
     try:
-        loaded = ds[list(RESULT_VARIABLES)].load()
+        loaded = ds[[*RESULT_VARIABLES, *(n for n in OPTIONAL_VARIABLES if n in ds)]].load()
     except (OSError, ValueError, RuntimeError) as exc:
         raise InputDataError(
             f"{path}: its data cannot be read ({exc}); the file is truncated or corrupt: "
@@ -149,7 +151,7 @@ def compare_result(
         geotiff.write_geotiff(changed["change"].sel(pair=pair), stage / f"{pair}.tif")
         stats = all_statistics(sub)
         write_comparison_csv(stats, stage / "comparison.csv")
-        exposure = compare_exposure(Path(result), sub, (base, against), stats, stage)  # issue 16
+        exposure = compare_exposure(sub, (base, against), stats, stage)  # issue 16
         write_json(
             {
                 "pair": [base, against],
@@ -167,33 +169,12 @@ def compare_result(
 
 def load_exposure(path: Path, scenarios: list[str]) -> xr.DataArray | None:
     """The ``exposure_class`` of ``scenarios`` from a ``hazard.nc`` (None when the run had
-    no ``[runout]``), loaded.
-
-    Raises:
-        InputDataError: the layer is there but cannot be read, or has other dimensions.
-    """
-    ds = open_result(path)
-    try:
-        if "exposure_class" not in ds:
-            return None
-        ex = ds["exposure_class"]
-        if ex.dims != ("scenario", "y", "x"):
-            raise InputDataError(
-                f"{path}: 'exposure_class' has dimensions {ex.dims}, expected "
-                "('scenario', 'y', 'x'); the file is no hazard.nc of hazardmap run"
-            )
-        return ex.sel(scenario=scenarios).load()
-    except (OSError, RuntimeError) as exc:
-        raise InputDataError(
-            f"{path}: 'exposure_class' cannot be read ({exc}); the file is truncated or "
-            "corrupt: rerun hazardmap run"
-        ) from exc
-    finally:
-        ds.close()
+    no ``[runout]``), loaded and checked as :func:`load_result`."""
+    ds = load_result(path)
+    return ds["exposure_class"].sel(scenario=scenarios) if "exposure_class" in ds else None
 
 
 def compare_exposure(
-    result: Path,
     sub: xr.Dataset,
     pair: tuple[str, str],
     stats: dict[str, dict[str, Any]],
@@ -201,12 +182,11 @@ def compare_exposure(
 ) -> dict[str, Any] | None:
     """Exposure areas of the pair and their change: rows in comparison.csv,
     ``comparison_exposure.png``, and the ``exposure`` entry of comparison.json returned
-    (None, and nothing written, without ``exposure_class`` in the result)."""
-    ex = load_exposure(result, list(pair))
-    if ex is None:
+    (None, and nothing written, without ``exposure_class`` in the result, as loaded by
+    :func:`load_result`)."""
+    if "exposure_class" not in sub:
         return None
-    with_ex = sub.assign(exposure_class=ex)
-    change = exposure_change(with_ex, pair[0], pair[1], cell_sizes(sub))
+    change = exposure_change(sub, pair[0], pair[1], cell_sizes(sub))
     valid = {n: float(s["valid_area_m2"]) for n, s in stats.items()}
     write_exposure_rows(change["area_m2"], valid, stage / "comparison.csv")
     write_exposure_change_rows(change, pair_name(*pair), stage / "comparison.csv")
