@@ -27,7 +27,7 @@ import numpy.typing as npt
 import xarray as xr
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.colors import Colormap, LinearSegmentedColormap, ListedColormap, TwoSlopeNorm
+from matplotlib.colors import Colormap, LinearSegmentedColormap, TwoSlopeNorm
 from matplotlib.figure import Figure
 from matplotlib.image import AxesImage
 from matplotlib.patches import FancyArrowPatch, Patch, Rectangle
@@ -233,11 +233,6 @@ def _layout(extent: Extent, title: str, info: MapInfo) -> _Layout:
     return _Layout(fig, ax, foot)
 
 
-def draw_base(ax: Axes, shade: npt.NDArray[np.floating], extent: Extent) -> None:
-    """Hatched light-grey background (outside the DEM) under the hillshade."""
-    draw_rgba(ax, shade_rgba(shade), extent)
-
-
 def draw_background(ax: Axes, extent: Extent) -> None:
     """The hatched light-grey rectangle (outside the DEM) under every map image."""
     ax.add_patch(
@@ -296,7 +291,8 @@ def class_rgba(
 def draw_classes(
     ax: Axes, shade: npt.NDArray[np.floating], hazard: npt.NDArray[np.uint8], extent: Extent
 ) -> None:
-    """:func:`draw_base` + :func:`class_overlay` as one blended image (same look, faster)."""
+    """The hillshade and the hazard classes (at :data:`CLASS_ALPHA`, nodata left out) as one
+    blended image over the hatched background."""
     draw_rgba(ax, blend_over(shade_rgba(shade), class_rgba(hazard)), extent)
 
 
@@ -304,21 +300,6 @@ def finish_map(ax: Axes, extent: Extent, width_m: float | None, geographic: bool
     """Fix the map's aspect (after every image: imshow resets it) and draw the scale bar."""
     ax.set_aspect(map_aspect(extent, geographic))
     scale_bar(ax, extent, metres_per_unit(extent, width_m, geographic))
-
-
-def class_overlay(ax: Axes, hazard: npt.NDArray[np.uint8], extent: Extent) -> None:
-    """Hazard classes 0–3 at :data:`CLASS_ALPHA` over the hillshade; nodata left out."""
-    colours = [_rgba(CLASS_COLOURS[k]) for k in MAP_CLASSES]
-    ax.imshow(
-        np.ma.masked_where(hazard == 255, hazard),
-        cmap=ListedColormap(colours),
-        vmin=-0.5,
-        vmax=len(colours) - 0.5,
-        alpha=CLASS_ALPHA,
-        extent=extent,
-        interpolation="nearest",
-        aspect="auto",
-    )
 
 
 def class_legend_handles() -> list[Patch]:
