@@ -166,13 +166,10 @@ def runout_bytes_per_cell(wf: Workflow) -> int:
     results (~70 B), the kernel's inputs and result arrays (~100 B) and its output stack of
     11 float64 per cell for each thread (88 B).
     """
-    from hazardmap.kernels.runout import available_threads  # kept local: an additive edit
-
     if wf.runout is None:
         return 0
     layers_b, work_b, stack_b = 14, 170, 88
-    threads = wf.runout.threads if wf.runout.threads > 0 else available_threads()
-    return layers_b * len(wf.scenarios) + work_b + stack_b * threads
+    return layers_b * len(wf.scenarios) + work_b + stack_b * wf.runout.n_threads
 
 
 def _fitting_block(est: RunMemory, budget: float) -> int:

@@ -91,6 +91,11 @@ class RunoutParams:
     dominance_flux: float = 0.0
     threads: int = 1
 
+    @property
+    def n_threads(self) -> int:
+        """The threads a run uses: :attr:`threads`, or all cores for 0."""
+        return self.threads if self.threads > 0 else kr.available_threads()
+
 
 def label_components(mask: Bool, connectivity: kconn.Connectivity) -> I32:
     """Connected components of ``mask`` labelled 1, 2, … in raster order (0 outside)."""
@@ -227,7 +232,7 @@ def route_zones(
     """Route the routed cells of each collapse component's zones together on the union of
     their windows (exact: release cells are independent); traps per component."""
     routed, _ = routed_cells(dem, zones, params)
-    n_threads = params.threads if params.threads > 0 else kr.available_threads()
+    n_threads = params.n_threads
     out = RunoutFields.empty(zones.shape)
     tan_alpha = math.tan(math.radians(params.alpha_deg))
     for comp, win in group_windows(dem, zones, routed, domain_labels, sizes, tan_alpha).items():
