@@ -40,9 +40,9 @@ from hazardmap.kernels.runout_core import (
     O_SL,
     O_ZD,
     O_ZONE,
-    route_all,
 )
-from hazardmap.kernels.runout_parallel import chunk_ids, route_parallel
+from hazardmap.kernels.runout_loop import route_all
+from hazardmap.kernels.runout_parallel import chunk_ids, route_parallel, route_preview
 
 #: com4FlowPy's defaults (``com4FlowPyCfg.ini``, [GENERAL]).
 ALPHA_DEG = 25.0  # alpha: travel angle of the energy line (°)
@@ -51,6 +51,7 @@ FLUX_THRESHOLD = 3.0e-4  # flux_threshold: smallest routed flux (fraction of a r
 MAX_Z_DELTA_M = 8848.0  # max_z: largest energy-line height (m), i.e. velocity limit
 
 F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
 
 
 @dataclass(frozen=True)
@@ -162,6 +163,7 @@ def runout(
     max_z_delta_m: float = MAX_Z_DELTA_M,
     n_threads: int = 1,
     dominance_flux: float = 0.0,
+    preview: bool = False,
 ) -> RunoutResult:
     """Flow-Py runout from every release cell (D'Amboise et al. 2022, Sect. 2).
 
@@ -178,6 +180,10 @@ def runout(
     f in (0, 1] skips a release cell that a higher release cell of the same zone reached
     with flux ≥ f (and z_δ > 0): an approximation, measured in benchmarks/results/runout.md;
     the skipped set does not depend on n_threads either (zones are not split across threads).
+    preview: com4FlowPy's preview mode (``previewMode = True``): a release cell that an
+    earlier path reached with z_δ > 0 is not routed. Each choice depends on every earlier
+    path, so with n_threads > 1 the next n_threads candidates are routed side by side and
+    taken in the serial order (``runout_parallel.route_preview``): bit-identical results.
     """
     check_parameters(alpha_deg, exponent, flux_threshold, max_z_delta_m)
     z = np.ascontiguousarray(dem, dtype=np.float64)
@@ -195,14 +201,29 @@ def runout(
         raise ValueError(f"n_threads must be >= 1, got {n_threads}")
     if not 0.0 <= dominance_flux <= 1.0:
         raise ValueError(f"dominance_flux must be in [0, 1] (0 = off), got {dominance_flux}")
+    cells = (rows, cols, ids)
+    return result_from_stack(route(z, cells, (dx, dy), par, n_threads, dominance_flux, preview))
+
+
+def route(
+    z: F64,
+    cells: tuple[I64, I64, I64],
+    spacing: tuple[F64, F64],
+    par: F64,
+    n_threads: int,
+    dominance_flux: float,
+    preview: bool,
+) -> F64:
+    """The compiled core's output stack, serial or on ``n_threads`` threads (same result)."""
+    rows, cols, ids = cells
     if n_threads == 1:
-        out = route_all(z, valid_cells(z), rows, cols, ids, dx, dy, par, dominance_flux)
-    else:
-        numba.set_num_threads(min(n_threads, available_threads()))
-        chunks = chunk_ids(ids, n_threads, by_zone=dominance_flux > 0.0)
-        cells = (rows, cols, ids)
-        out = route_parallel(z, valid_cells(z), cells, chunks, (dx, dy), par, dominance_flux)
-    return result_from_stack(out)
+        dx, dy = spacing
+        return route_all(z, valid_cells(z), rows, cols, ids, dx, dy, par, dominance_flux, preview)
+    numba.set_num_threads(min(n_threads, available_threads()))
+    if preview:
+        return route_preview(z, valid_cells(z), cells, spacing, par, dominance_flux, n_threads)
+    chunks = chunk_ids(ids, n_threads, by_zone=dominance_flux > 0.0)
+    return route_parallel(z, valid_cells(z), cells, chunks, spacing, par, dominance_flux)
 
 
 def result_from_stack(out: F64) -> RunoutResult:

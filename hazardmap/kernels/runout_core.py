@@ -18,18 +18,20 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from hazardmap.kernels.runout_skip import mark_dominated
-
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 
 # Ring of the 8 neighbours, clockwise from the north-west corner (flat 3×3 index).
 _RING = np.array([0, 1, 2, 5, 8, 7, 6, 3], dtype=np.int64)
 _RING_POS = np.array([0, 1, 2, 7, -1, 3, 6, 5, 4], dtype=np.int64)
+#: LLVM fast-math flags of the core: reassociation, contraction, reciprocals and fast libm,
+#: but NaN and infinities kept (release cells' NaN angles, −inf maxima). Changes the last
+#: bits against com4FlowPy (~1e-11 m in z_δ), not the determinism.
+FAST = {"nsz", "arcp", "afn"}
 PERSISTENCE_SIDE_WEIGHT = 0.707  # com4FlowPy's weight of the two directions beside straight on
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def neighbour_distances(dx_m: float, dy_m: float, centre: float) -> F64:
     """Horizontal distance (m) from a cell to each of its 8 neighbours; ``centre`` at k = 4.
 
@@ -44,7 +46,7 @@ def neighbour_distances(dx_m: float, dy_m: float, centre: float) -> F64:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def neighbour_spacing(dx: F64, dy: F64) -> F64:
     """Per row, the neighbour distances (m) with centre 0 (energy line) and 1 (Holmgren)."""
     out = np.empty((dx.shape[0], 2, 9))
@@ -54,7 +56,7 @@ def neighbour_spacing(dx: F64, dy: F64) -> F64:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def energy_line_heights(
     z_delta: float, z_nb: F64, dist: F64, tan_alpha: float, max_z_delta: float, out: F64
 ) -> F64:
@@ -70,7 +72,7 @@ def energy_line_heights(
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def add_persistence(pers: F64, no_flow: F64, di: int, dj: int, weight: float) -> None:
     """Add one parent's direction memory (Flow-Py eq. 5, ``Cell.calc_persistence``).
 
@@ -84,7 +86,7 @@ def add_persistence(pers: F64, no_flow: F64, di: int, dj: int, weight: float) ->
     no_flow[(1 + di) * 3 + (1 + dj)] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def half_angle_tan(s: float) -> float:
     """tan(β/2) for β = atan(s) + 90°, in closed form: tan(θ/2 + 45°) = sec θ + tan θ with
     tan θ = s, i.e. s + √(1 + s²) (written as 1/(√(1 + s²) − s) for s < 0, no cancellation).
@@ -93,7 +95,7 @@ def half_angle_tan(s: float) -> float:
     return s + root if s >= 0.0 else 1.0 / (root - s)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def holmgren_weights(
     z_nb: F64, dist1: F64, zd_nb: F64, pers: F64, exponent: int, tb: F64, r_t: F64
 ) -> F64:
@@ -121,7 +123,7 @@ def holmgren_weights(
     return r_t
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def split_flux(pers: F64, r_t: F64, flux: float, dist: F64) -> F64:
     """Flux sent to each neighbour, Flow-Py eq. (2): flux · p_i r_t,i / Σ p_j r_t,j (into dist)."""
     dist[:] = 0.0
@@ -136,7 +138,7 @@ def split_flux(pers: F64, r_t: F64, flux: float, dist: F64) -> F64:
     return dist
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def apply_flux_threshold(dist: F64, flux: float, threshold: float) -> float:
     """Cut off flux below ``flux_threshold`` and share it among the rest (in place).
 
@@ -167,7 +169,7 @@ def apply_flux_threshold(dist: F64, flux: float, threshold: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def sort_children(zd: F64, fl: F64, rows: I64, cols: I64, n: int) -> None:
     """Sort the n children ascending by (z_δ, flux, row, col), as com4FlowPy does (in place)."""
     for i in range(1, n):
@@ -187,17 +189,21 @@ def sort_children(zd: F64, fl: F64, rows: I64, cols: I64, n: int) -> None:
 
 # Entry table of one release cell's path (com4FlowPy's ``cell_list``), one row per visit:
 # ent_i = (row, col, first parent entry or -1, head of its parent links, 1 if first visit)
-# ent_f = (flux, z_delta m, shortest path length from the release cell m)
+# ent_f = (flux, z_delta m, shortest path length from the release cell m, deposited flux,
+#          flow-path travel angle °, straight-line travel angle ° or NaN); the last three are
+#          set when the visit is processed
+
 # links = (parent entry, next link or -1)
 E_ROW, E_COL, E_PARENT, E_HEAD, E_FIRST = 0, 1, 2, 3, 4
-E_FLUX, E_ZD, E_DIST = 0, 1, 2
+E_FLUX, E_ZD, E_DIST, E_DEP, E_FP, E_SL = 0, 1, 2, 3, 4, 5
+N_ENT_F = 6
 # Fields of the accumulated output stack (``route_all``'s return value).
 # O_ROUTED: 1 on a release cell that was routed (not skipped as dominated).
 O_ZD, O_FLUX, O_ROUT, O_DEP, O_FP, O_SL, O_LEN, O_COUNT, O_ZONE, O_ZONE_ZD, O_ROUTED = range(11)
 N_OUT = 11
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def shortest_path_length(idx: int, ent_i: I64, ent_f: F64, links: I64, dx: F64, dy: F64) -> float:
     """Shortest horizontal path length (m) from the release cell, over all parents.
 
@@ -217,7 +223,7 @@ def shortest_path_length(idx: int, ent_i: I64, ent_f: F64, links: I64, dx: F64, 
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def persistence_field(idx: int, ent_i: I64, ent_f: F64, links: I64, pers: F64, no_flow: F64) -> F64:
     """Persistence p_i of each neighbour (``Cell.calc_persistence`` times ``no_flow``).
 
@@ -244,7 +250,7 @@ def persistence_field(idx: int, ent_i: I64, ent_f: F64, links: I64, pers: F64, n
     return pers
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def neighbourhood(dem: F64, r: int, c: int, z: F64) -> F64:
     """The 3×3 elevations around (r, c), flattened row-major (into z)."""
     for k in range(9):
@@ -252,7 +258,7 @@ def neighbourhood(dem: F64, r: int, c: int, z: F64) -> F64:
     return z
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def cell_distribution(
     idx: int, ent_i: I64, ent_f: F64, links: I64, dem: F64, sp: tuple[F64, F64, F64], par: F64,
     scr: F64,
@@ -279,14 +285,12 @@ def cell_distribution(
     return dist, zd_nb, dep, ent_f[idx, E_DIST]
 
 
-@njit(cache=True)
-def record_visit(
-    idx: int, zone: int, ent_i: I64, ent_f: F64, dep: float, gammas: F64, out: F64
-) -> None:
+@njit(cache=True, fastmath=FAST)
+def record_visit(idx: int, zone: int, ent_i: I64, ent_f: F64, out: F64) -> None:
     """Fold one processed visit into the per-cell maxima and sums (``flowCore.calculation``).
 
-    ``gammas`` = (flow-path travel angle °, straight-line travel angle ° or NaN). The zone id
-    kept is that of the path with the largest z_δ in the cell (ties: the smallest id).
+    The zone id kept is that of the path with the largest z_δ in the cell (ties: the
+    smallest id).
     """
     r = ent_i[idx, E_ROW]
     c = ent_i[idx, E_COL]
@@ -294,10 +298,10 @@ def record_visit(
     out[r, c, O_ZD] = max(out[r, c, O_ZD], zd)
     out[r, c, O_FLUX] = max(out[r, c, O_FLUX], ent_f[idx, E_FLUX])
     out[r, c, O_ROUT] += ent_f[idx, E_FLUX]
-    out[r, c, O_DEP] += dep
-    out[r, c, O_FP] = max(out[r, c, O_FP], gammas[0])
-    if not math.isnan(gammas[1]):
-        out[r, c, O_SL] = max(out[r, c, O_SL], gammas[1])
+    out[r, c, O_DEP] += ent_f[idx, E_DEP]
+    out[r, c, O_FP] = max(out[r, c, O_FP], ent_f[idx, E_FP])
+    if not math.isnan(ent_f[idx, E_SL]):
+        out[r, c, O_SL] = max(out[r, c, O_SL], ent_f[idx, E_SL])
     out[r, c, O_LEN] = max(out[r, c, O_LEN], ent_f[idx, E_DIST])
     if ent_i[idx, E_FIRST] == 1:
         out[r, c, O_COUNT] += 1.0
@@ -306,7 +310,14 @@ def record_visit(
         out[r, c, O_ZONE] = zone
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
+def fold_path(n: int, zone: int, ent_i: I64, ent_f: F64, out: F64) -> None:
+    """Fold a routed path's ``n`` visits, in order, into the output stack."""
+    for idx in range(n):
+        record_visit(idx, zone, ent_i, ent_f, out)
+
+
+@njit(cache=True, fastmath=FAST)
 def travel_angles(idx: int, ent_i: I64, dem: F64, dx: F64, dy: F64, path_m: float, out: F64) -> F64:
     """Travel angles (°) from the release cell (entry 0) to entry ``idx``.
 
@@ -331,7 +342,7 @@ def travel_angles(idx: int, ent_i: I64, dem: F64, dx: F64, dy: F64, path_m: floa
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def grow_int(a: I64, need: int) -> I64:
     """``a`` with at least ``need`` rows (doubling), the old rows copied."""
     if need <= a.shape[0]:
@@ -341,7 +352,7 @@ def grow_int(a: I64, need: int) -> I64:
     return b
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def grow_float(a: F64, need: int) -> F64:
     """``a`` with at least ``need`` rows (doubling), the old rows copied."""
     if need <= a.shape[0]:
@@ -351,7 +362,7 @@ def grow_float(a: F64, need: int) -> F64:
     return b
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def add_child(
     idx: int, rr: int, cc: int, fl: float, zd: float, n: int, nl: int,
     ent_i: I64, ent_f: F64, links: I64, pending: I64,
@@ -381,7 +392,7 @@ def add_child(
     return n, nl + 1
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def children_of(
     dist: F64, zd_nb: F64, r: int, c: int, threshold: float, kf: F64, ki: I64
 ) -> tuple[F64, F64, I64, I64, int]:
@@ -397,17 +408,18 @@ def children_of(
     return zd, fl, rows, cols, n
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def route_release_cell(
-    r0: int, c0: int, zone: int, dem: F64, valid: npt.NDArray[np.bool_],
-    sp: tuple[F64, F64, F64], par: F64, pending: I64, store: tuple[I64, F64, I64], out: F64,
-    dom: tuple[I64, npt.NDArray[np.bool_], float],
-) -> tuple[I64, F64, I64]:  # fmt: skip
+    r0: int, c0: int, dem: F64, valid: npt.NDArray[np.bool_], sp: tuple[F64, F64, F64],
+    par: F64, pending: I64, store: tuple[I64, F64, I64], fixed: bool,
+) -> tuple[I64, F64, I64, int]:  # fmt: skip
     """Route one release cell's avalanche to its end (one iteration of com4FlowPy's loop).
 
     Visits are processed in the order they were created (breadth first, children of a cell
     in ascending z_δ); a cell reached again after its visit was processed is visited anew.
-    Returns the (possibly enlarged) visit tables for reuse; ``dom`` see ``mark_dominated``.
+    Returns the visit tables (enlarged as needed, for reuse) and the number of visits; with
+    ``fixed`` the tables are not enlarged and −1 visits means they were too small. The
+    path is folded into the results by :func:`fold_path`.
     """
     ent_i, ent_f, links = store
     ent_i[0, E_ROW], ent_i[0, E_COL], ent_i[0, E_PARENT] = r0, c0, -1
@@ -417,19 +429,16 @@ def route_release_cell(
     scr = np.empty((10, 9))
     ki = np.empty((2, 9), dtype=np.int64)
     n, nl, idx = 1, 0, 0
+    overflow = False
     while idx < n:
         dist, zd_nb, dep, path_m = cell_distribution(idx, ent_i, ent_f, links, dem, sp, par, scr)
         r, c = ent_i[idx, E_ROW], ent_i[idx, E_COL]
-        record_visit(
-            idx,
-            zone,
-            ent_i,
-            ent_f,
-            dep,
-            travel_angles(idx, ent_i, dem, sp[0], sp[1], path_m, scr[7]),
-            out,
-        )
+        gam = travel_angles(idx, ent_i, dem, sp[0], sp[1], path_m, scr[7])
+        ent_f[idx, E_DEP], ent_f[idx, E_FP], ent_f[idx, E_SL] = dep, gam[0], gam[1]
         zd, fl, rows, cols, m = children_of(dist, zd_nb, r, c, par[1], scr[8:], ki)
+        if fixed and (n + m > ent_i.shape[0] or nl + m > links.shape[0]):
+            overflow = True
+            break
         ent_i = grow_int(ent_i, n + m)
         ent_f = grow_float(ent_f, n + m)
         links = grow_int(links, nl + m)
@@ -441,47 +450,4 @@ def route_release_cell(
         idx += 1
     for i in range(n):
         pending[ent_i[i, E_ROW], ent_i[i, E_COL]] = -1
-    mark_dominated(n, zone, ent_i, ent_f, dom)
-    return ent_i, ent_f, links
-
-
-@njit(cache=True)
-def route_all(
-    dem: F64,
-    valid: npt.NDArray[np.bool_],
-    rows: I64,
-    cols: I64,
-    zones: I64,
-    dx: F64,
-    dy: F64,
-    par: F64,
-    dominance_flux: float = 0.0,
-) -> F64:
-    """Route every release cell (in the given order) and return the output stack (ny, nx, N_OUT).
-
-    ``valid``: cells that may be computed (see ``runout.valid_cells``). Max fields start at
-    −inf, sums and counts at 0, zone at 0 with z_δ −1; release cells that are not valid are
-    skipped, as in com4FlowPy. ``dominance_flux`` > 0 also skips a release cell that an
-    earlier (higher) release cell of the same zone reached with at least that flux
-    (``mark_dominated``); 0 routes every cell (com4FlowPy). Its result depends only on the
-    order of each zone's cells.
-    """
-    ny, nx = dem.shape
-    out = np.zeros((ny, nx, N_OUT))
-    for f in (O_ZD, O_FLUX, O_FP, O_SL, O_LEN):
-        out[:, :, f] = -np.inf
-    out[:, :, O_ZONE_ZD] = -1.0
-    pending = np.full((ny, nx), -1, dtype=np.int64)
-    sp = (dx, dy, neighbour_spacing(dx, dy))
-    store = (np.empty((1024, 5), np.int64), np.empty((1024, 3)), np.empty((1024, 2), np.int64))
-    labels = np.zeros((ny, nx), dtype=np.int64)
-    for i in range(rows.shape[0]):
-        labels[rows[i], cols[i]] = zones[i]
-    dom = (labels, np.zeros((ny, nx), dtype=np.bool_), dominance_flux)
-    for i in range(rows.shape[0]):
-        if valid[rows[i], cols[i]] and not dom[1][rows[i], cols[i]]:
-            store = route_release_cell(
-                rows[i], cols[i], zones[i], dem, valid, sp, par, pending, store, out, dom
-            )
-            out[rows[i], cols[i], O_ROUTED] = 1.0
-    return out
+    return ent_i, ent_f, links, -1 if overflow else n

@@ -38,3 +38,61 @@ def mark_dominated(
         r, c = ent_i[i, 0], ent_i[i, 1]
         if i > 0 and labels[r, c] == zone and ent_f[i, 0] >= limit:
             dominated[r, c] = True
+
+
+# com4FlowPy's preview mode (``previewMode``, ``flowCore.calculation``): after each routed
+# release cell, every release cell its path reached with z_δ > 0 (float32, as com4FlowPy's
+# zDeltaArray) leaves the sorted list of release cells, and the loop index goes on in the
+# shortened list. A Fenwick tree over the sorted positions finds the k-th cell still listed.
+
+
+@njit(cache=True)
+def listed_tree(n: int) -> I64:
+    """Fenwick tree (1-based, size n + 1) of n listed positions, all present."""
+    tree = np.zeros(n + 1, dtype=np.int64)
+    for i in range(1, n + 1):
+        tree[i] += 1
+        j = i + (i & -i)
+        if j <= n:
+            tree[j] += tree[i]
+    return tree
+
+
+@njit(cache=True)
+def unlist(tree: I64, pos: int) -> None:
+    """Remove sorted position ``pos`` (0-based) from the list."""
+    i = pos + 1
+    while i < tree.shape[0]:
+        tree[i] -= 1
+        i += i & -i
+
+
+@njit(cache=True)
+def kth_listed(tree: I64, k: int) -> int:
+    """The sorted position (0-based) of the k-th (0-based) listed cell, −1 if fewer."""
+    n = tree.shape[0] - 1
+    step = 1
+    while step * 2 <= n:
+        step *= 2
+    pos = 0
+    rem = k + 1
+    while step > 0:
+        if pos + step <= n and tree[pos + step] < rem:
+            pos += step
+            rem -= tree[pos]
+        step //= 2
+    return pos if pos < n else -1
+
+
+@njit(cache=True)
+def unlist_reached(
+    n: int, ent_i: I64, ent_f: F64, position: I64, listed: npt.NDArray[np.bool_], tree: I64
+) -> None:
+    """Preview mode: unlist every release cell this path's ``n`` visits reached with
+    float32(z_δ) > 0 (``position``: the sorted position of each release cell, −1 elsewhere)."""
+    for i in range(n):
+        r, c = ent_i[i, 0], ent_i[i, 1]
+        p = position[r, c]
+        if p >= 0 and listed[p] and np.float32(ent_f[i, 1]) > 0:
+            listed[p] = False
+            unlist(tree, p)

@@ -66,9 +66,16 @@ class Reference(NamedTuple):
 
 
 def com4flowpy(
-    z: F64, rel: npt.NDArray[np.int32], alpha: float, exp: int, thr: float, max_z: float
+    z: F64,
+    rel: npt.NDArray[np.int32],
+    alpha: float,
+    exp: int,
+    thr: float,
+    max_z: float,
+    preview: bool = False,
 ) -> Reference:
-    """com4FlowPy's flowCore.calculation on the same input (nodata as -9999, like its reader)."""
+    """com4FlowPy's flowCore.calculation on the same input (nodata as -9999, like its reader);
+    ``preview``: its ``previewMode`` (args[13])."""
     dem = np.where(np.isnan(z), NODATA, z)
     var = {
         "varUmaxBool": False,
@@ -91,7 +98,7 @@ def com4flowpy(
         NODATA,
         CELL_M,
     ]
-    args += [False, False, var, False, False, None, None, outputs, rel_out]
+    args += [False, False, var, False, preview, None, None, outputs, rel_out]
     res = flow_core.calculation(args)
     return Reference(res[0], res[1], res[2], res[5], res[6], res[7], res[12])
 
@@ -123,3 +130,27 @@ def test_runout_matches_com4flowpy(alpha: float, exp: int, thr: float, max_z: fl
     for (r, c), zone_ids in ids.items():
         assert ours.release_zone[r, c] in set(zone_ids.tolist())
     assert len(ids) == int(ref_reach.sum())
+
+
+def test_preview_mode_matches_com4flowpy() -> None:
+    """Issue 16, session 4: preview mode routes the release cells com4FlowPy's
+    ``previewMode`` routes (a cell reached with z_δ > 0 by an earlier path is dropped from
+    the list, and the loop index goes on in the shortened list), with the same results."""
+    z, rel = terrain()
+    rel = rel.copy()
+    rel[6:12, 20:26] = 1  # a larger zone: upper cells' paths reach the lower ones
+    ref = com4flowpy(z, rel, 25.0, 8, 3.0e-4, 8848.0, preview=True)
+    full = runout(z, rel, CELL_M)
+    for threads in (1, 2):
+        ours = runout(z, rel, CELL_M, preview=True, n_threads=threads)
+        assert 0 < ours.routed.sum() < (rel > 0).sum()  # some cells were dropped
+        np.testing.assert_array_equal(ours.reach, ref.cell_count > 0)
+        np.testing.assert_array_equal(ours.cell_count, ref.cell_count)
+        both = ours.reach
+        np.testing.assert_allclose(ours.z_delta_m[both], ref.z_delta[both], rtol=1e-5, atol=1e-4)
+        np.testing.assert_allclose(
+            ours.travel_angle_deg[both], ref.fp_angle[both], rtol=1e-5, atol=1e-4
+        )
+    # fewer paths, so a smaller runout than routing every cell (a subset, same z_δ or less)
+    assert not (ours.reach & ~full.reach).any()
+    assert (ours.z_delta_m[both] <= full.z_delta_m[both] + 1e-9).all()
