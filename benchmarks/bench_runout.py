@@ -13,8 +13,11 @@ bundled DEM data/tirol_wog_5m.tif (555 × 490, 5 m) with the release cells of 30
 a ``--window`` (rows, cols, side; bounded so com4FlowPy finishes in about a minute per run),
 and the kernel alone on the 30–60° cells of a larger ``--big-window``.
 
+A ``preview mode`` row runs both in com4FlowPy's ``previewMode`` on the 30–60° cells of
+``--preview-window`` (a release cell reached by an earlier path is not routed).
+
 Usage: ``python benchmarks/bench_runout.py [--repeats 3] [--window 424 424 2]
-[--big-window 400 400 32] [--skip-big]``.
+[--big-window 400 400 32] [--skip-big] [--preview-window 408 408 16]``.
 """
 
 from __future__ import annotations
@@ -78,8 +81,11 @@ def medium_case(window: tuple[int, int, int]) -> tuple[F64, I32, float]:
     return z, rel, cell
 
 
-def com4flowpy(z: F64, rel: I32, cell: float) -> tuple[npt.NDArray[np.float32], ...]:
-    """com4FlowPy's flowCore.calculation at its defaults (nodata as -9999)."""
+def com4flowpy(
+    z: F64, rel: I32, cell: float, preview: bool = False
+) -> tuple[npt.NDArray[np.float32], ...]:
+    """com4FlowPy's flowCore.calculation at its defaults (nodata as -9999); ``preview``: its
+    ``previewMode``."""
     from avaframe.com4FlowPy import flowCore
 
     var: dict[str, object] = {
@@ -87,7 +93,7 @@ def com4flowpy(z: F64, rel: I32, cell: float) -> tuple[npt.NDArray[np.float32], 
     }
     var.update({k: False for k in ("varUmaxBool", "varAlphaBool", "varExponentBool")})
     args: list[object] = [np.where(np.isnan(z), NODATA, z), None, (rel > 0).astype(np.int32)]
-    args += [25.0, 8.0, 3.0e-4, 8848.0, NODATA, cell, False, False, var, False, False]
+    args += [25.0, 8.0, 3.0e-4, 8848.0, NODATA, cell, False, False, var, False, preview]
     args += [None, None, ["zDelta", "cellCounts", "fpTravelAngleMax"]]
     args += [{"relIdBool": False, "relIdArray": None}]
     res = flowCore.calculation(args)
@@ -104,10 +110,10 @@ def median_time(fn: Callable[[], object], repeats: int) -> tuple[float, object]:
     return statistics.median(times), out
 
 
-def compare(name: str, z: F64, rel: I32, cell: float, repeats: int) -> str:
+def compare(name: str, z: F64, rel: I32, cell: float, repeats: int, preview: bool = False) -> str:
     """One markdown row: cells, release cells, both medians, ratio, IoU, max |Δz_δ|."""
-    t_ours, ours = median_time(lambda: runout(z, rel, cell), repeats)
-    t_ref, ref = median_time(lambda: com4flowpy(z, rel, cell), repeats)
+    t_ours, ours = median_time(lambda: runout(z, rel, cell, preview=preview), repeats)
+    t_ref, ref = median_time(lambda: com4flowpy(z, rel, cell, preview), repeats)
     if not isinstance(ours, RunoutResult) or not isinstance(ref, tuple):
         raise TypeError("unexpected benchmark result")
     ref_zd, ref_count = ref
@@ -145,6 +151,14 @@ def main(argv: list[str] | None = None) -> None:
         "--big-window", type=int, nargs=3, default=(400, 400, 32), metavar=("ROW", "COL", "N")
     )
     parser.add_argument("--skip-big", action="store_true", help="skip the kernel-only row")
+    parser.add_argument(
+        "--preview-window",
+        type=int,
+        nargs=3,
+        default=(408, 408, 16),
+        metavar=("ROW", "COL", "N"),
+        help="window of the preview-mode row (both in previewMode; 0 0 0 skips it)",
+    )
     args = parser.parse_args(argv)
     z, rel, cell = small_case()
     start = time.perf_counter()
@@ -164,6 +178,10 @@ def main(argv: list[str] | None = None) -> None:
         compare(f"medium (bundled DEM, window {window})", *medium_case(window), args.repeats),
         flush=True,
     )
+    pw = (args.preview_window[0], args.preview_window[1], args.preview_window[2])
+    if pw[2] > 0:
+        row = compare(f"preview mode, window {pw}", *medium_case(pw), args.repeats, preview=True)
+        print(row, flush=True)
     if not args.skip_big:
         big = (args.big_window[0], args.big_window[1], args.big_window[2])
         print(full_row(big, args.repeats), flush=True)

@@ -8,7 +8,9 @@ what a run computes for the exposure layers, with:
 - ``full``: every release cell routed (com4FlowPy's definition; the reference);
 - ``dominance f``: ``dominance_flux = f`` (skip a release cell that a higher cell of its zone
   reached with flux ≥ f);
-- ``max_release_cells N``: the demo's subsample.
+- ``max_release_cells N``: the demo's subsample;
+- ``preview, t thr``: ``preview_mode = true`` (com4FlowPy's previewMode: a release cell that
+  an earlier path reached with z_δ > 0 is not routed) on t threads.
 
 Per case: release cells routed, wall time (median of ``--repeats``), ms per routed cell and
 per release cell, and against ``full``: reach IoU, reached cells lost, the largest and the
@@ -17,7 +19,10 @@ differ. Also ``gdaldem slope`` on a synthetic ``--gdal-size``² DEM in the same 
 of 3), for the issue's target "hs40 under gdaldem slope on 8192²".
 
 Usage: ``python benchmarks/bench_runout_release.py [--repeats 1] [--full-threads 1 2] [--threads 1]
-[--dominance 1 0.5 0.2] [--gdal-size 8192] [--skip-full]``. The full routing takes minutes.
+[--dominance 1 0.5 0.2] [--preview-threads 1 2] [--gdal-size 8192] [--skip-full]
+[--full-cache FILE.npz]``. The full routing takes minutes (~9 min on one thread here); with
+``--full-cache`` its layers are kept in FILE.npz and reused as the reference (its time is then
+not measured again: the kernel is deterministic).
 """
 
 from __future__ import annotations
@@ -100,6 +105,24 @@ def gdaldem_slope(size: int) -> float:
         return timed(lambda: subprocess.run(cmd, check=True), 3)[0]
 
 
+def build_cases(
+    args: argparse.Namespace, base: RunoutParams, with_full: bool
+) -> list[tuple[str, RunoutParams]]:
+    """The cases to time, the reference (full routing) first if it is measured."""
+    rep = dataclasses.replace
+    cases: list[tuple[str, RunoutParams]] = []
+    if with_full:
+        cases += [(f"full, {t} thr", rep(base, threads=t)) for t in args.full_threads]
+    for f in args.dominance:
+        for t in args.threads:
+            cases.append((f"dominance {f}, {t} thr", rep(base, dominance_flux=f, threads=t)))
+    for n in args.max_release_cells:
+        cases.append((f"max_release_cells {n}", rep(base, max_release_cells=n)))
+    for t in args.preview_threads:
+        cases.append((f"preview, {t} thr", rep(base, preview_mode=True, threads=t)))
+    return cases
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=1)
@@ -109,6 +132,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--max-release-cells", type=int, nargs="*", default=[300])
     ap.add_argument("--gdal-size", type=int, default=8192)
     ap.add_argument("--skip-full", action="store_true", help="reference: the smallest f")
+    ap.add_argument("--preview-threads", type=int, nargs="*", default=[1, 2])
+    ap.add_argument("--full-cache", type=Path, help="npz of the full routing's layers")
     args = ap.parse_args(argv)
     z, hazard, sizes = hs40()
     zones = label_components(hazard == 3, 8)
@@ -116,28 +141,24 @@ def main(argv: list[str] | None = None) -> None:
     print(f"hs40: {n_rel} release cells in {int(zones.max())} zones, grid {z.shape}")
     base = RunoutParams()
     scenario_runout(z[:40, :40], hazard[:40, :40], sizes, base)  # compile / load the cache
-    cases: list[tuple[str, RunoutParams]] = []
-    if not args.skip_full:
-        cases += [
-            (f"full, {t} thr", dataclasses.replace(base, threads=t)) for t in args.full_threads
-        ]
-    for f in args.dominance:
-        for t in args.threads:
-            cases.append((f"dominance {f}, {t} thr",
-                          dataclasses.replace(base, dominance_flux=f, threads=t)))  # fmt: skip
-    for n in args.max_release_cells:
-        cases.append((f"max_release_cells {n}", dataclasses.replace(base, max_release_cells=n)))
+    ref: dict[str, Any] | None = None
+    if args.full_cache is not None and args.full_cache.exists():
+        ref = dict(np.load(args.full_cache))
+        print(f"reference: the full routing's layers from {args.full_cache}")
+    cases = build_cases(args, base, with_full=ref is None and not args.skip_full)
     print("| case | routed cells | time (s) | ms / routed cell | ms / release cell | reach IoU "
           "| reached cells lost | max / p99 abs Δz_δ (m) | median rel Δz_δ "
           "| max / p99 abs Δ angle (°) | exposure cells differing |")  # fmt: skip
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    ref: dict[str, Any] | None = None
     for name, params in cases:
         t, (got, fields) = timed(
             lambda p=params: scenario_runout(z, hazard, sizes, p), args.repeats
         )
         routed = int(fields.routed.sum())
-        ref = ref if ref is not None else got
+        if ref is None:
+            ref = got
+            if args.full_cache is not None and name.startswith("full"):
+                np.savez_compressed(args.full_cache, **got)  # type: ignore[arg-type]
         print(f"| {name} | {routed} | {t:.1f} "
               f"| {1e3 * t / routed:.2f} | {1e3 * t / n_rel:.3f} | {errors(ref, got)} |",
               flush=True)  # fmt: skip

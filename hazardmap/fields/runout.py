@@ -80,6 +80,10 @@ class RunoutParams:
     (:func:`hazardmap.kernels.runout.runout`), measured in benchmarks/results/runout.md.
     threads: threads routing release cells (numba; 1 = serial, 0 = all cores). The layers
     are bit-identical for any number of threads.
+    preview_mode (issue 16, session 4): com4FlowPy's ``previewMode``: within each collapse
+    component, a release cell that the path of a higher release cell reached with z_δ > 0
+    is not routed (hs40 of the demo: 1 875 of 101 787 cells; errors against the full
+    routing in benchmarks/results/runout.md); the layers do not depend on ``threads``.
     """
 
     alpha_deg: float = kr.ALPHA_DEG
@@ -90,6 +94,7 @@ class RunoutParams:
     max_release_cells: int | None = None
     dominance_flux: float = 0.0
     threads: int = 1
+    preview_mode: bool = False
 
     @property
     def n_threads(self) -> int:
@@ -232,7 +237,6 @@ def route_zones(
     """Route the routed cells of each collapse component's zones together on the union of
     their windows (exact: release cells are independent); traps per component."""
     routed, _ = routed_cells(dem, zones, params)
-    n_threads = params.n_threads
     out = RunoutFields.empty(zones.shape)
     tan_alpha = math.tan(math.radians(params.alpha_deg))
     for comp, win in group_windows(dem, zones, routed, domain_labels, sizes, tan_alpha).items():
@@ -246,8 +250,9 @@ def route_zones(
             exponent=params.exponent,
             flux_threshold=params.flux_threshold,
             max_z_delta_m=params.max_z_delta_m,
-            n_threads=n_threads,
+            n_threads=params.n_threads,
             dominance_flux=params.dominance_flux,
+            preview=params.preview_mode,
         )
         out.trap[win] |= res.reach & remote[win] & (domain_labels[win] == comp)
         out.add(win, res)
