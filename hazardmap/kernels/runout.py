@@ -40,6 +40,7 @@ from hazardmap.kernels.runout_core import (
     O_SL,
     O_ZD,
     O_ZONE,
+    angles_from_tangents,
 )
 from hazardmap.kernels.runout_loop import route_all
 from hazardmap.kernels.runout_parallel import chunk_ids, route_parallel, route_preview
@@ -228,6 +229,7 @@ def route(
 
 def result_from_stack(out: F64) -> RunoutResult:
     """Typed result from the compiled core's output stack (NaN where not reached)."""
+    angles_from_tangents(out)
     reach = out[:, :, O_COUNT] > 0
 
     def masked(field: int) -> F64:

@@ -190,25 +190,27 @@ def sort_children(zd: F64, fl: F64, rows: I64, cols: I64, n: int) -> None:
 # Entry table of one release cell's path (com4FlowPy's ``cell_list``), one row per visit:
 # ent_i = (row, col, first parent entry or -1, head of its parent links, 1 if first visit)
 # ent_f = (flux, z_delta m, shortest path length from the release cell m, deposited flux,
-#          flow-path travel angle °, straight-line travel angle ° or NaN); the last three are
-#          set when the visit is processed
+#          tangents of the flow-path and straight-line travel angles (NaN: none)); the last
+#          three are set when the visit is processed
 
 # links = (parent entry, next link or -1)
 E_ROW, E_COL, E_PARENT, E_HEAD, E_FIRST = 0, 1, 2, 3, 4
 E_FLUX, E_ZD, E_DIST, E_DEP, E_FP, E_SL = 0, 1, 2, 3, 4, 5
 N_ENT_F = 6
 # Fields of the accumulated output stack (``route_all``'s return value).
-# O_ROUTED: 1 on a release cell that was routed (not skipped as dominated).
+# O_ROUTED: 1 on a release cell that was routed (not skipped as dominated). O_FP, O_SL
+# hold tangents until ``angles_from_tangents``.
 O_ZD, O_FLUX, O_ROUT, O_DEP, O_FP, O_SL, O_LEN, O_COUNT, O_ZONE, O_ZONE_ZD, O_ROUTED = range(11)
 N_OUT = 11
 
 
 @njit(cache=True, fastmath=FAST)
-def shortest_path_length(idx: int, ent_i: I64, ent_f: F64, links: I64, dx: F64, dy: F64) -> float:
+def shortest_path_length(idx: int, ent_i: I64, ent_f: F64, links: I64, dist: F64) -> float:
     """Shortest horizontal path length (m) from the release cell, over all parents.
 
     ``Cell.calcDistMin``: min over parents of (step from parent + parent's path length); the
-    step uses the cell's row spacings dx, dy (com4FlowPy: one square cell size).
+    step is the neighbour distance of the cell's row (``dist``, from ``neighbour_spacing``;
+    com4FlowPy: one square cell size).
     """
     r = ent_i[idx, E_ROW]
     c = ent_i[idx, E_COL]
@@ -216,9 +218,8 @@ def shortest_path_length(idx: int, ent_i: I64, ent_f: F64, links: I64, dx: F64, 
     link = ent_i[idx, E_HEAD]
     while link >= 0:
         p = links[link, 0]
-        ddx = abs(ent_i[p, E_COL] - c) * dx[r]
-        ddy = abs(ent_i[p, E_ROW] - r) * dy[r]
-        best = min(best, math.sqrt(ddx * ddx + ddy * ddy) + ent_f[p, E_DIST])
+        k = 3 * (ent_i[p, E_ROW] - r + 1) + ent_i[p, E_COL] - c + 1
+        best = min(best, dist[k] + ent_f[p, E_DIST])
         link = links[link, 1]
     return best
 
@@ -273,9 +274,9 @@ def cell_distribution(
     """
     r = ent_i[idx, E_ROW]
     c = ent_i[idx, E_COL]
-    dx, dy, nbd = sp
+    nbd = sp[2]
     if idx > 0:
-        ent_f[idx, E_DIST] = shortest_path_length(idx, ent_i, ent_f, links, dx, dy)
+        ent_f[idx, E_DIST] = shortest_path_length(idx, ent_i, ent_f, links, nbd[r, 0])
     z_nb = neighbourhood(dem, r, c, scr[0])
     zd_nb = energy_line_heights(ent_f[idx, E_ZD], z_nb, nbd[r, 0], par[0], par[2], scr[1])
     pers = persistence_field(idx, ent_i, ent_f, links, scr[2], scr[3])
@@ -318,14 +319,17 @@ def fold_path(n: int, zone: int, ent_i: I64, ent_f: F64, out: F64) -> None:
 
 
 @njit(cache=True, fastmath=FAST)
-def travel_angles(idx: int, ent_i: I64, dem: F64, dx: F64, dy: F64, path_m: float, out: F64) -> F64:
-    """Travel angles (°) from the release cell (entry 0) to entry ``idx``.
+def travel_tangents(
+    idx: int, ent_i: I64, dem: F64, dx: F64, dy: F64, path_m: float, out: F64
+) -> F64:
+    """Tangents of the travel angles from the release cell (entry 0) to entry ``idx``.
 
-    Flow path (``Cell.calc_fp_travelangle``): atan(Δz / shortest path length), the largest
-    travel angle of all paths to the cell. Straight line (``calc_sl_travelangle``): atan(Δz /
-    straight horizontal distance), NaN on the release cell itself (com4FlowPy: 0/0, ignored);
-    its spacings are the mean of the two rows'. Both 0 on the release cell's first visit.
-    Written into ``out`` (2 values).
+    Flow path (``Cell.calc_fp_travelangle``): Δz / shortest path length. Straight line
+    (``calc_sl_travelangle``): Δz / straight horizontal distance, NaN on the release cell
+    itself (com4FlowPy: 0/0, ignored); its spacings are the mean of the two rows'. Both 0 on
+    the release cell's first visit. Written into ``out`` (2 values). The paths keep the
+    largest tangent per cell and :func:`angles_from_tangents` takes the angle once at the
+    end: atan and the degree factor are monotonic, so max(angle) = angle(max tangent).
     """
     out[0] = 0.0
     out[1] = 0.0
@@ -334,12 +338,23 @@ def travel_angles(idx: int, ent_i: I64, dem: F64, dx: F64, dy: F64, path_m: floa
     r0, c0 = ent_i[0, E_ROW], ent_i[0, E_COL]
     r, c = ent_i[idx, E_ROW], ent_i[idx, E_COL]
     dh = dem[r0, c0] - dem[r, c]
-    out[0] = math.degrees(math.atan(dh / path_m))
+    out[0] = dh / path_m
     sx = abs(c - c0) * 0.5 * (dx[r0] + dx[r])
     sy = abs(r - r0) * 0.5 * (dy[r0] + dy[r])
     ds = math.sqrt(sx * sx + sy * sy)
-    out[1] = math.degrees(math.atan(dh / ds)) if ds > 0.0 else np.nan
+    out[1] = dh / ds if ds > 0.0 else np.nan
     return out
+
+
+@njit(cache=True, fastmath=FAST)
+def angles_from_tangents(out: F64) -> None:
+    """The stack's travel-angle fields from tangents to degrees, atan(t) (in place; −inf,
+    i.e. not reached, stays −inf)."""
+    for r in range(out.shape[0]):
+        for c in range(out.shape[1]):
+            for f in (O_FP, O_SL):
+                if out[r, c, f] > -np.inf:
+                    out[r, c, f] = math.degrees(math.atan(out[r, c, f]))
 
 
 @njit(cache=True, fastmath=FAST)
@@ -433,7 +448,7 @@ def route_release_cell(
     while idx < n:
         dist, zd_nb, dep, path_m = cell_distribution(idx, ent_i, ent_f, links, dem, sp, par, scr)
         r, c = ent_i[idx, E_ROW], ent_i[idx, E_COL]
-        gam = travel_angles(idx, ent_i, dem, sp[0], sp[1], path_m, scr[7])
+        gam = travel_tangents(idx, ent_i, dem, sp[0], sp[1], path_m, scr[7])
         ent_f[idx, E_DEP], ent_f[idx, E_FP], ent_f[idx, E_SL] = dep, gam[0], gam[1]
         zd, fl, rows, cols, m = children_of(dist, zd_nb, r, c, par[1], scr[8:], ki)
         if fixed and (n + m > ent_i.shape[0] or nl + m > links.shape[0]):
