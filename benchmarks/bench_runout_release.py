@@ -10,7 +10,8 @@ what a run computes for the exposure layers, with:
   reached with flux ≥ f);
 - ``max_release_cells N``: the demo's subsample;
 - ``preview, t thr``: ``preview_mode = true`` (com4FlowPy's previewMode: a release cell that
-  an earlier path reached with z_δ > 0 is not routed) on t threads.
+  an earlier path reached with z_δ > 0 is not routed) on t threads;
+- ``preview + max_release_cells N``: both (the demo's setting, N = 3000).
 
 Per case: release cells routed, wall time (median of ``--repeats``), ms per routed cell and
 per release cell, and against ``full``: reach IoU, reached cells lost, the largest and the
@@ -120,6 +121,9 @@ def build_cases(
         cases.append((f"max_release_cells {n}", rep(base, max_release_cells=n)))
     for t in args.preview_threads:
         cases.append((f"preview, {t} thr", rep(base, preview_mode=True, threads=t)))
+    for n in args.preview_max_release_cells:
+        demo = rep(base, preview_mode=True, max_release_cells=n, threads=2)
+        cases.append((f"preview + max_release_cells {n}, 2 thr", demo))
     return cases
 
 
@@ -133,6 +137,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--gdal-size", type=int, default=8192)
     ap.add_argument("--skip-full", action="store_true", help="reference: the smallest f")
     ap.add_argument("--preview-threads", type=int, nargs="*", default=[1, 2])
+    ap.add_argument("--preview-max-release-cells", type=int, nargs="*", default=[3000])
     ap.add_argument("--full-cache", type=Path, help="npz of the full routing's layers")
     args = ap.parse_args(argv)
     z, hazard, sizes = hs40()

@@ -13,6 +13,7 @@ child cells. Every length is horizontal, in metres; every height in metres.
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -24,14 +25,14 @@ I64 = npt.NDArray[np.int64]
 # Ring of the 8 neighbours, clockwise from the north-west corner (flat 3×3 index).
 _RING = np.array([0, 1, 2, 5, 8, 7, 6, 3], dtype=np.int64)
 _RING_POS = np.array([0, 1, 2, 7, -1, 3, 6, 5, 4], dtype=np.int64)
-#: LLVM fast-math flags of the core: reassociation, contraction, reciprocals and fast libm,
-#: but NaN and infinities kept (release cells' NaN angles, −inf maxima). Changes the last
-#: bits against com4FlowPy (~1e-11 m in z_δ), not the determinism.
-FAST = {"nsz", "arcp", "afn"}
+#: The steps of one visit are inlined into ``route_release_cell`` in numba's IR (not only by
+#: LLVM), so that the array views passed between them need no reference counting: 1.6×
+#: faster, same bits.
+INLINE: Literal["always"] = "always"
 PERSISTENCE_SIDE_WEIGHT = 0.707  # com4FlowPy's weight of the two directions beside straight on
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def neighbour_distances(dx_m: float, dy_m: float, centre: float) -> F64:
     """Horizontal distance (m) from a cell to each of its 8 neighbours; ``centre`` at k = 4.
 
@@ -46,7 +47,7 @@ def neighbour_distances(dx_m: float, dy_m: float, centre: float) -> F64:
     return out
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def neighbour_spacing(dx: F64, dy: F64) -> F64:
     """Per row, the neighbour distances (m) with centre 0 (energy line) and 1 (Holmgren)."""
     out = np.empty((dx.shape[0], 2, 9))
@@ -56,7 +57,7 @@ def neighbour_spacing(dx: F64, dy: F64) -> F64:
     return out
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def energy_line_heights(
     z_delta: float, z_nb: F64, dist: F64, tan_alpha: float, max_z_delta: float, out: F64
 ) -> F64:
@@ -72,7 +73,7 @@ def energy_line_heights(
     return out
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def add_persistence(pers: F64, no_flow: F64, di: int, dj: int, weight: float) -> None:
     """Add one parent's direction memory (Flow-Py eq. 5, ``Cell.calc_persistence``).
 
@@ -86,7 +87,7 @@ def add_persistence(pers: F64, no_flow: F64, di: int, dj: int, weight: float) ->
     no_flow[(1 + di) * 3 + (1 + dj)] = 0.0
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def half_angle_tan(s: float) -> float:
     """tan(β/2) for β = atan(s) + 90°, in closed form: tan(θ/2 + 45°) = sec θ + tan θ with
     tan θ = s, i.e. s + √(1 + s²) (written as 1/(√(1 + s²) − s) for s < 0, no cancellation).
@@ -95,7 +96,7 @@ def half_angle_tan(s: float) -> float:
     return s + root if s >= 0.0 else 1.0 / (root - s)
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def holmgren_weights(
     z_nb: F64, dist1: F64, zd_nb: F64, pers: F64, exponent: int, tb: F64, r_t: F64
 ) -> F64:
@@ -123,7 +124,7 @@ def holmgren_weights(
     return r_t
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def split_flux(pers: F64, r_t: F64, flux: float, dist: F64) -> F64:
     """Flux sent to each neighbour, Flow-Py eq. (2): flux · p_i r_t,i / Σ p_j r_t,j (into dist)."""
     dist[:] = 0.0
@@ -138,7 +139,7 @@ def split_flux(pers: F64, r_t: F64, flux: float, dist: F64) -> F64:
     return dist
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def apply_flux_threshold(dist: F64, flux: float, threshold: float) -> float:
     """Cut off flux below ``flux_threshold`` and share it among the rest (in place).
 
@@ -169,7 +170,7 @@ def apply_flux_threshold(dist: F64, flux: float, threshold: float) -> float:
     return 0.0
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def sort_children(zd: F64, fl: F64, rows: I64, cols: I64, n: int) -> None:
     """Sort the n children ascending by (z_δ, flux, row, col), as com4FlowPy does (in place)."""
     for i in range(1, n):
@@ -204,7 +205,7 @@ O_ZD, O_FLUX, O_ROUT, O_DEP, O_FP, O_SL, O_LEN, O_COUNT, O_ZONE, O_ZONE_ZD, O_RO
 N_OUT = 11
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def shortest_path_length(idx: int, ent_i: I64, ent_f: F64, links: I64, dist: F64) -> float:
     """Shortest horizontal path length (m) from the release cell, over all parents.
 
@@ -224,7 +225,7 @@ def shortest_path_length(idx: int, ent_i: I64, ent_f: F64, links: I64, dist: F64
     return best
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def persistence_field(idx: int, ent_i: I64, ent_f: F64, links: I64, pers: F64, no_flow: F64) -> F64:
     """Persistence p_i of each neighbour (``Cell.calc_persistence`` times ``no_flow``).
 
@@ -251,7 +252,7 @@ def persistence_field(idx: int, ent_i: I64, ent_f: F64, links: I64, pers: F64, n
     return pers
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def neighbourhood(dem: F64, r: int, c: int, z: F64) -> F64:
     """The 3×3 elevations around (r, c), flattened row-major (into z)."""
     for k in range(9):
@@ -259,7 +260,7 @@ def neighbourhood(dem: F64, r: int, c: int, z: F64) -> F64:
     return z
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def cell_distribution(
     idx: int, ent_i: I64, ent_f: F64, links: I64, dem: F64, sp: tuple[F64, F64, F64], par: F64,
     scr: F64,
@@ -286,7 +287,7 @@ def cell_distribution(
     return dist, zd_nb, dep, ent_f[idx, E_DIST]
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def record_visit(idx: int, zone: int, ent_i: I64, ent_f: F64, out: F64) -> None:
     """Fold one processed visit into the per-cell maxima and sums (``flowCore.calculation``).
 
@@ -311,14 +312,14 @@ def record_visit(idx: int, zone: int, ent_i: I64, ent_f: F64, out: F64) -> None:
         out[r, c, O_ZONE] = zone
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def fold_path(n: int, zone: int, ent_i: I64, ent_f: F64, out: F64) -> None:
     """Fold a routed path's ``n`` visits, in order, into the output stack."""
     for idx in range(n):
         record_visit(idx, zone, ent_i, ent_f, out)
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def travel_tangents(
     idx: int, ent_i: I64, dem: F64, dx: F64, dy: F64, path_m: float, out: F64
 ) -> F64:
@@ -346,7 +347,7 @@ def travel_tangents(
     return out
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def angles_from_tangents(out: F64) -> None:
     """The stack's travel-angle fields from tangents to degrees, atan(t) (in place; −inf,
     i.e. not reached, stays −inf)."""
@@ -357,7 +358,7 @@ def angles_from_tangents(out: F64) -> None:
                     out[r, c, f] = math.degrees(math.atan(out[r, c, f]))
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def grow_int(a: I64, need: int) -> I64:
     """``a`` with at least ``need`` rows (doubling), the old rows copied."""
     if need <= a.shape[0]:
@@ -367,7 +368,7 @@ def grow_int(a: I64, need: int) -> I64:
     return b
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def grow_float(a: F64, need: int) -> F64:
     """``a`` with at least ``need`` rows (doubling), the old rows copied."""
     if need <= a.shape[0]:
@@ -377,7 +378,7 @@ def grow_float(a: F64, need: int) -> F64:
     return b
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def add_child(
     idx: int, rr: int, cc: int, fl: float, zd: float, n: int, nl: int,
     ent_i: I64, ent_f: F64, links: I64, pending: I64,
@@ -407,7 +408,7 @@ def add_child(
     return n, nl + 1
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True, inline=INLINE)
 def children_of(
     dist: F64, zd_nb: F64, r: int, c: int, threshold: float, kf: F64, ki: I64
 ) -> tuple[F64, F64, I64, I64, int]:
@@ -423,7 +424,7 @@ def children_of(
     return zd, fl, rows, cols, n
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def route_release_cell(
     r0: int, c0: int, dem: F64, valid: npt.NDArray[np.bool_], sp: tuple[F64, F64, F64],
     par: F64, pending: I64, store: tuple[I64, F64, I64], fixed: bool,

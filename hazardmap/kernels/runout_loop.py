@@ -13,7 +13,6 @@ import numpy.typing as npt
 from numba import njit
 
 from hazardmap.kernels.runout_core import (
-    FAST,
     N_ENT_F,
     N_OUT,
     O_FLUX,
@@ -33,7 +32,7 @@ F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def new_stack(ny: int, nx: int) -> F64:
     """An empty output stack: max fields at −inf, sums and counts 0, zone 0 with z_δ −1."""
     out = np.zeros((ny, nx, N_OUT))
@@ -43,7 +42,7 @@ def new_stack(ny: int, nx: int) -> F64:
     return out
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def cell_grid(rows: I64, cols: I64, values: I64, shape: tuple[int, int]) -> I64:
     """A grid with ``values[i]`` at (rows[i], cols[i]) and −1 elsewhere."""
     grid = np.full(shape, -1, dtype=np.int64)
@@ -52,7 +51,7 @@ def cell_grid(rows: I64, cols: I64, values: I64, shape: tuple[int, int]) -> I64:
     return grid
 
 
-@njit(cache=True, nogil=True, fastmath=FAST)
+@njit(cache=True, nogil=True)
 def route_all(
     dem: F64,
     valid: npt.NDArray[np.bool_],

@@ -16,7 +16,6 @@ import numpy.typing as npt
 from numba import njit, prange
 
 from hazardmap.kernels.runout_core import (
-    FAST,
     N_ENT_F,
     N_OUT,
     O_COUNT,
@@ -136,7 +135,7 @@ SLOT_VISITS = 4096  #: first capacity (visits) of a slot's tables; doubled when 
 Listing = tuple[I64, npt.NDArray[np.bool_], I64]
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def next_routed(it: int, valid: npt.NDArray[np.bool_], cells: tuple[I64, I64], dom: Skip,
                 tree: I64) -> tuple[int, int]:  # fmt: skip
     """The serial loop from list index ``it``: (release cell it routes, next index), or −1."""
@@ -150,7 +149,7 @@ def next_routed(it: int, valid: npt.NDArray[np.bool_], cells: tuple[I64, I64], d
             return i, it
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def candidates(it: int, valid: npt.NDArray[np.bool_], cells: tuple[I64, I64], dom: Skip,
                tree: I64, out: I64) -> int:  # fmt: skip
     """The next ``len(out)`` cells the serial loop would route if no path unlisted any."""
@@ -164,7 +163,7 @@ def candidates(it: int, valid: npt.NDArray[np.bool_], cells: tuple[I64, I64], do
     return k
 
 
-@njit(cache=True, parallel=True, fastmath=FAST)
+@njit(cache=True, parallel=True)
 def route_batch(
     cand: I64, k: int, cells: tuple[I64, I64], dem: F64, valid: npt.NDArray[np.bool_],
     sp: tuple[F64, F64, F64], par: F64, slots: tuple[I64, F64, I64, I64], counts: I64,
@@ -189,7 +188,7 @@ def _slots(n: int, cap: int, shape: tuple[int, int]) -> tuple[I64, F64, I64, I64
     )
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def commit(
     it: int, cand: I64, k: int, counts: I64, state: tuple[F64, Skip, Listing],
     cells: tuple[I64, I64, I64], valid: npt.NDArray[np.bool_], slots: tuple[I64, F64, I64, I64],
