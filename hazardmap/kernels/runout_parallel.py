@@ -11,6 +11,8 @@ cell per chunk.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import numpy.typing as npt
 from numba import njit, prange
@@ -131,6 +133,14 @@ def chunk_ids(zones: I64, n_chunks: int, by_zone: bool) -> I64:
 # folded in that order, and the rest are routed again in the next batch if still listed.
 # The result is that of the serial loop (``route_all(..., preview=True)``), bit for bit.
 Skip = tuple[I64, npt.NDArray[np.bool_], float]
+SlotArgs = tuple[
+    tuple[I64, I64],
+    F64,
+    npt.NDArray[np.bool_],
+    tuple[F64, F64, F64],
+    F64,
+    tuple[I64, F64, I64, I64],
+]
 SLOT_VISITS = 4096  #: first capacity (visits) of a slot's tables; doubled when a path outgrows it
 Listing = tuple[I64, npt.NDArray[np.bool_], I64]
 
@@ -163,20 +173,32 @@ def candidates(it: int, valid: npt.NDArray[np.bool_], cells: tuple[I64, I64], do
     return k
 
 
-@njit(cache=True, parallel=True)
-def route_batch(
-    cand: I64, k: int, cells: tuple[I64, I64], dem: F64, valid: npt.NDArray[np.bool_],
-    sp: tuple[F64, F64, F64], par: F64, slots: tuple[I64, F64, I64, I64], counts: I64,
-) -> None:  # fmt: skip
-    """Route candidates ``cand[:k]`` side by side, each into its slot's fixed tables
-    (``counts``: visits per path, −1 if its tables were too small)."""
+@njit(cache=True, nogil=True)
+def route_slot(
+    i: int, cells: tuple[I64, I64], dem: F64, valid: npt.NDArray[np.bool_],
+    sp: tuple[F64, F64, F64], par: F64, slots: tuple[I64, F64, I64, I64], s: int,
+) -> int:  # fmt: skip
+    """Route release cell ``i`` into slot ``s``'s fixed tables; its number of visits, or −1
+    if the tables were too small. Releases the GIL (slots run on Python threads)."""
     ti, tf, tl, pend = slots
-    for s in prange(k):
-        i = cand[s]
-        store = (ti[s], tf[s], tl[s])
-        counts[s] = route_release_cell(
-            cells[0][i], cells[1][i], dem, valid, sp, par, pend[s], store, True
-        )[3]
+    store = (ti[s], tf[s], tl[s])
+    return route_release_cell(cells[0][i], cells[1][i], dem, valid, sp, par, pend[s], store, True)[
+        3
+    ]
+
+
+def route_batch(pool: ThreadPoolExecutor, cand: I64, k: int, args: SlotArgs, counts: I64) -> None:
+    """Route candidates ``cand[:k]`` side by side, one per slot: slot 0 on this thread, the
+    others on ``pool``'s (``args`` = route_slot's cells, dem, valid, spacing, par, slots)."""
+    cells, dem, valid, sp, par, slots = args
+
+    def run(s: int) -> int:
+        return int(route_slot(int(cand[s]), cells, dem, valid, sp, par, slots, s))
+
+    futures = [pool.submit(run, s) for s in range(1, k)]
+    counts[0] = run(0)
+    for s, fut in enumerate(futures, start=1):
+        counts[s] = fut.result()
 
 
 def _slots(n: int, cap: int, shape: tuple[int, int]) -> tuple[I64, F64, I64, I64]:
@@ -228,14 +250,15 @@ def route_preview(
     listing = (cell_grid(rows, cols, np.arange(n), shape), np.ones(n, np.bool_), listed_tree(n))
     cand, counts = np.empty(n_slots, np.int64), np.empty(n_slots, np.int64)
     slots, it = _slots(n_slots, SLOT_VISITS, shape), 0
-    while True:
-        k = candidates(it, valid, (rows, cols), dom, listing[2], cand)
-        if k == 0:
-            return out
-        route_batch(cand, k, (rows, cols), dem, valid, sp, par, slots, counts)
-        if counts[:k].min() < 0:  # a path outgrew its slot: larger slots, same batch again
-            slots = _slots(n_slots, 2 * slots[0].shape[1], shape)
-            continue
-        it, done = commit(it, cand, k, counts, (out, dom, listing), cells, valid, slots)
-        if done:
-            return out
+    with ThreadPoolExecutor(max_workers=max(n_slots - 1, 1)) as pool:
+        while True:
+            k = candidates(it, valid, (rows, cols), dom, listing[2], cand)
+            if k == 0:
+                return out
+            route_batch(pool, cand, k, ((rows, cols), dem, valid, sp, par, slots), counts)
+            if counts[:k].min() < 0:  # a path outgrew its slot: larger slots, same batch again
+                slots = _slots(n_slots, 2 * slots[0].shape[1], shape)
+                continue
+            it, done = commit(it, cand, k, counts, (out, dom, listing), cells, valid, slots)
+            if done:
+                return out
