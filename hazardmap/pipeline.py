@@ -164,12 +164,12 @@ def runout_bytes_per_cell(wf: Workflow) -> int:
     angle and zone float32: 14 B). Once, while one scenario is routed on the whole grid (a
     chunked run gathers it): the float64 DEM, zone and component labels, the whole-grid
     results (~70 B), the kernel's inputs and result arrays (~100 B) and its output stack of
-    11 float64 per cell for each thread (88 B); in preview mode one stack, plus one int64
-    visit grid per thread (8 B).
+    11 float64 per cell for each thread (88 B); in preview mode one stack, plus two int64
+    visit grids per thread (16 B: the paths routed ahead, ``kernels.runout_preview``).
     """
     if wf.runout is None:
         return 0
-    layers_b, work_b, stack_b, visit_b = 14, 170, 88, 8
+    layers_b, work_b, stack_b, visit_b = 14, 170, 88, 16
     n = wf.runout.n_threads
     stacks_b = stack_b + visit_b * n if wf.runout.preview_mode else stack_b * n
     return layers_b * len(wf.scenarios) + work_b + stacks_b

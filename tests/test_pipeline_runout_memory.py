@@ -51,10 +51,10 @@ def test_memory__runout_adds_layers_per_scenario_and_a_stack_per_thread(
 def test_memory__preview_mode_one_stack_and_a_visit_grid_per_thread(
     write_workflow: Callable[..., Path],
 ) -> None:
-    """Session 4: preview mode folds every path into one stack; each thread keeps a visit grid."""
+    """Session 4: preview mode folds every path into one stack; two visit grids per thread."""
     one = load_workflow(write_workflow(WF + "[runout]\npreview_mode = true\n", "p1.toml"))
     two = load_workflow(
         write_workflow(WF + "[runout]\npreview_mode = true\nthreads = 2\n", "p2.toml")
     )
-    assert runout_bytes_per_cell(one) == 2 * 14 + 170 + 88 + 8
-    assert runout_bytes_per_cell(two) - runout_bytes_per_cell(one) == 8
+    assert runout_bytes_per_cell(one) == 2 * 14 + 170 + 88 + 16
+    assert runout_bytes_per_cell(two) - runout_bytes_per_cell(one) == 16

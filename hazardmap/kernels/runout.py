@@ -43,7 +43,8 @@ from hazardmap.kernels.runout_core import (
     angles_from_tangents,
 )
 from hazardmap.kernels.runout_loop import route_all
-from hazardmap.kernels.runout_parallel import chunk_ids, route_parallel, route_preview
+from hazardmap.kernels.runout_parallel import chunk_ids, route_parallel
+from hazardmap.kernels.runout_preview import route_preview
 
 #: com4FlowPy's defaults (``com4FlowPyCfg.ini``, [GENERAL]).
 ALPHA_DEG = 25.0  # alpha: travel angle of the energy line (°)
@@ -184,7 +185,7 @@ def runout(
     preview: com4FlowPy's preview mode (``previewMode = True``): a release cell that an
     earlier path reached with z_δ > 0 is not routed. Each choice depends on every earlier
     path, so with n_threads > 1 the next n_threads candidates are routed side by side and
-    taken in the serial order (``runout_parallel.route_preview``): bit-identical results.
+    taken in the serial order (``runout_preview.route_preview``): bit-identical results.
     """
     check_parameters(alpha_deg, exponent, flux_threshold, max_z_delta_m)
     z = np.ascontiguousarray(dem, dtype=np.float64)

@@ -11,14 +11,11 @@ cell per chunk.
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 import numpy.typing as npt
 from numba import njit, prange
 
 from hazardmap.kernels.runout_core import (
-    N_ENT_F,
     N_OUT,
     O_COUNT,
     O_DEP,
@@ -31,12 +28,8 @@ from hazardmap.kernels.runout_core import (
     O_ZD,
     O_ZONE,
     O_ZONE_ZD,
-    fold_path,
-    neighbour_spacing,
-    route_release_cell,
 )
-from hazardmap.kernels.runout_loop import cell_grid, new_stack, route_all
-from hazardmap.kernels.runout_skip import kth_listed, listed_tree, mark_dominated, unlist_reached
+from hazardmap.kernels.runout_loop import route_all
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
@@ -124,141 +117,3 @@ def chunk_ids(zones: I64, n_chunks: int, by_zone: bool) -> I64:
         chunk_of_zone[int(ids[i])] = k
         load[k] += counts[i]
     return np.array([chunk_of_zone[int(z)] for z in zones], dtype=np.int64)
-
-
-# Preview mode on several threads (``route_preview``). Which release cell is routed next
-# depends on every earlier path, so the next few candidates (the cells the serial loop would
-# route if no path unlisted another) are routed side by side, speculatively, and then taken
-# in the serial order: a candidate is kept only if the serial loop reaches it, its path is
-# folded in that order, and the rest are routed again in the next batch if still listed.
-# The result is that of the serial loop (``route_all(..., preview=True)``), bit for bit.
-Skip = tuple[I64, npt.NDArray[np.bool_], float]
-SlotArgs = tuple[
-    tuple[I64, I64],
-    F64,
-    npt.NDArray[np.bool_],
-    tuple[F64, F64, F64],
-    F64,
-    tuple[I64, F64, I64, I64],
-]
-SLOT_VISITS = 4096  #: first capacity (visits) of a slot's tables; doubled when a path outgrows it
-Listing = tuple[I64, npt.NDArray[np.bool_], I64]
-
-
-@njit(cache=True)
-def next_routed(it: int, valid: npt.NDArray[np.bool_], cells: tuple[I64, I64], dom: Skip,
-                tree: I64) -> tuple[int, int]:  # fmt: skip
-    """The serial loop from list index ``it``: (release cell it routes, next index), or −1."""
-    rows, cols = cells
-    while True:
-        i = kth_listed(tree, it)
-        if i < 0:
-            return -1, it
-        it += 1
-        if valid[rows[i], cols[i]] and not dom[1][rows[i], cols[i]]:
-            return i, it
-
-
-@njit(cache=True)
-def candidates(it: int, valid: npt.NDArray[np.bool_], cells: tuple[I64, I64], dom: Skip,
-               tree: I64, out: I64) -> int:  # fmt: skip
-    """The next ``len(out)`` cells the serial loop would route if no path unlisted any."""
-    k = 0
-    while k < out.shape[0]:
-        i, it = next_routed(it, valid, cells, dom, tree)
-        if i < 0:
-            break
-        out[k] = i
-        k += 1
-    return k
-
-
-@njit(cache=True, nogil=True)
-def route_slot(
-    i: int, cells: tuple[I64, I64], dem: F64, valid: npt.NDArray[np.bool_],
-    sp: tuple[F64, F64, F64], par: F64, slots: tuple[I64, F64, I64, I64], s: int,
-) -> int:  # fmt: skip
-    """Route release cell ``i`` into slot ``s``'s fixed tables; its number of visits, or −1
-    if the tables were too small. Releases the GIL (slots run on Python threads)."""
-    ti, tf, tl, pend = slots
-    store = (ti[s], tf[s], tl[s])
-    return route_release_cell(cells[0][i], cells[1][i], dem, valid, sp, par, pend[s], store, True)[
-        3
-    ]
-
-
-def route_batch(pool: ThreadPoolExecutor, cand: I64, k: int, args: SlotArgs, counts: I64) -> None:
-    """Route candidates ``cand[:k]`` side by side, one per slot: slot 0 on this thread, the
-    others on ``pool``'s (``args`` = route_slot's cells, dem, valid, spacing, par, slots)."""
-    cells, dem, valid, sp, par, slots = args
-
-    def run(s: int) -> int:
-        return int(route_slot(int(cand[s]), cells, dem, valid, sp, par, slots, s))
-
-    futures = [pool.submit(run, s) for s in range(1, k)]
-    counts[0] = run(0)
-    for s, fut in enumerate(futures, start=1):
-        counts[s] = fut.result()
-
-
-def _slots(n: int, cap: int, shape: tuple[int, int]) -> tuple[I64, F64, I64, I64]:
-    return (
-        np.empty((n, cap, 5), np.int64),
-        np.empty((n, cap, N_ENT_F)),
-        np.empty((n, cap, 2), np.int64),
-        np.full((n, *shape), -1, np.int64),
-    )
-
-
-@njit(cache=True)
-def commit(
-    it: int, cand: I64, k: int, counts: I64, state: tuple[F64, Skip, Listing],
-    cells: tuple[I64, I64, I64], valid: npt.NDArray[np.bool_], slots: tuple[I64, F64, I64, I64],
-) -> tuple[int, bool]:  # fmt: skip
-    """Take the batch's paths in the serial loop's order; returns (list index, finished)."""
-    out, dom, (position, listed, tree) = state
-    rows, cols, zones = cells
-    while True:
-        i, nxt = next_routed(it, valid, (rows, cols), dom, tree)
-        if i < 0:
-            return it, True
-        s = 0
-        while s < k and cand[s] != i:
-            s += 1
-        if s == k:
-            return it, False
-        it = nxt
-        ti, tf = slots[0][s], slots[1][s]
-        fold_path(counts[s], zones[i], ti, tf, out)
-        mark_dominated(counts[s], zones[i], ti, tf, dom)
-        unlist_reached(counts[s], ti, tf, position, listed, tree)
-        out[rows[i], cols[i], O_ROUTED] = 1.0
-        cand[s] = -1
-
-
-def route_preview(
-    dem: F64, valid: npt.NDArray[np.bool_], cells: tuple[I64, I64, I64], spacing: tuple[F64, F64],
-    par: F64, dominance_flux: float, n_slots: int,
-) -> F64:  # fmt: skip
-    """``route_all(..., preview=True)`` with ``n_slots`` paths routed side by side."""
-    rows, cols, zones = cells
-    shape = (dem.shape[0], dem.shape[1])
-    out = new_stack(*shape)
-    sp = (spacing[0], spacing[1], neighbour_spacing(spacing[0], spacing[1]))
-    dom = (cell_grid(rows, cols, zones, shape), np.zeros(shape, np.bool_), dominance_flux)
-    n = rows.shape[0]
-    listing = (cell_grid(rows, cols, np.arange(n), shape), np.ones(n, np.bool_), listed_tree(n))
-    cand, counts = np.empty(n_slots, np.int64), np.empty(n_slots, np.int64)
-    slots, it = _slots(n_slots, SLOT_VISITS, shape), 0
-    with ThreadPoolExecutor(max_workers=max(n_slots - 1, 1)) as pool:
-        while True:
-            k = candidates(it, valid, (rows, cols), dom, listing[2], cand)
-            if k == 0:
-                return out
-            route_batch(pool, cand, k, ((rows, cols), dem, valid, sp, par, slots), counts)
-            if counts[:k].min() < 0:  # a path outgrew its slot: larger slots, same batch again
-                slots = _slots(n_slots, 2 * slots[0].shape[1], shape)
-                continue
-            it, done = commit(it, cand, k, counts, (out, dom, listing), cells, valid, slots)
-            if done:
-                return out

@@ -96,3 +96,14 @@ def unlist_reached(
         if p >= 0 and listed[p] and np.float32(ent_f[i, 1]) > 0:
             listed[p] = False
             unlist(tree, p)
+
+
+@njit(cache=True)
+def listed_rank(tree: I64, pos: int) -> int:
+    """The list index of sorted position ``pos`` (listed positions before it)."""
+    i = pos
+    total = 0
+    while i > 0:
+        total += tree[i]
+        i -= i & -i
+    return total

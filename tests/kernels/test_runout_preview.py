@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from test_runout_speed import CELL_M, assert_bit_identical, bowl_slope
 
-from hazardmap.kernels import runout_parallel
+from hazardmap.kernels import runout_preview
 from hazardmap.kernels.runout import release_order, runout
 from hazardmap.kernels.runout_skip import kth_listed, listed_tree, unlist
 
@@ -60,5 +60,5 @@ def test_preview__bit_identical_for_any_thread_count(dominance: float) -> None:
 def test_preview__slots_grow_when_a_path_outgrows_them(monkeypatch: pytest.MonkeyPatch) -> None:
     z, rel = bowl_slope()
     one = runout(z, rel, CELL_M, preview=True)
-    monkeypatch.setattr(runout_parallel, "SLOT_VISITS", 8)  # every path needs a larger slot
+    monkeypatch.setattr(runout_preview, "SLOT_VISITS", 8)  # every path needs a larger slot
     assert_bit_identical(one, runout(z, rel, CELL_M, preview=True, n_threads=2))
