@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--threads", type=int, nargs="+", default=[1], help="of the reductions")
     ap.add_argument("--full-threads", type=int, nargs="+", default=[1, 2])
-    ap.add_argument("--dominance", type=float, nargs="+", default=[1.0, 0.5, 0.2])
+    ap.add_argument("--dominance", type=float, nargs="*", default=[1.0, 0.5, 0.2])
     ap.add_argument("--max-release-cells", type=int, nargs="*", default=[300])
     ap.add_argument("--gdal-size", type=int, default=8192)
     ap.add_argument("--skip-full", action="store_true", help="reference: the smallest f")

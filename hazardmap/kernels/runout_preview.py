@@ -83,6 +83,20 @@ def stale(i: int, it: int, cells: tuple[I64, I64], dom: Skip, listing: Listing) 
 
 
 @njit(cache=True, nogil=True)
+def plan(
+    it: int, cells: tuple[I64, I64], valid: Bool, dom: Skip, listing: Listing, flight: I64,
+    dead: Bool, window: I64,
+) -> tuple[int, int, int]:  # fmt: skip
+    """One step of the main thread: the cell the serial loop routes now and the next list
+    index (:func:`next_routed`), which cells in ``flight`` it will never route (into
+    ``dead``, :func:`stale`) and the window of cells to route ahead (its length)."""
+    i, nxt = next_routed(it, valid, cells, dom, listing[2])
+    for j in range(flight.shape[0]):
+        dead[j] = stale(flight[j], it, cells, dom, listing)
+    return i, nxt, candidates(it, valid, cells, dom, listing[2], window)
+
+
+@njit(cache=True, nogil=True)
 def route_into(
     r0: int, c0: int, grid: tuple[F64, Bool], sp: tuple[F64, F64, F64], par: F64, slot: Slot
 ) -> int:
@@ -92,7 +106,7 @@ def route_into(
     return route_release_cell(r0, c0, grid[0], grid[1], sp, par, pend, (ti, tf, tl), True)[3]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def commit(
     i: int, n: int, cells: tuple[I64, I64, I64], slot: Slot, state: tuple[F64, Skip, Listing]
 ) -> None:
@@ -180,13 +194,13 @@ def route_preview(
     it = 0
     with ThreadPoolExecutor(max_workers=n_threads) as pool:
         while True:
-            i, nxt = next_routed(it, valid, (rows, cols), dom, listing[2])
+            flight = np.fromiter(spec.flight, np.int64, len(spec.flight))
+            dead = np.empty(flight.shape[0], np.bool_)
+            i, nxt, k = plan(it, (rows, cols), valid, dom, listing, flight, dead, window)
             if i < 0:
                 return out
-            spec.reclaim([c for c in spec.flight if stale(c, it, (rows, cols), dom, listing)])
-            spec.launch(
-                pool, window[: candidates(it, valid, (rows, cols), dom, listing[2], window)]
-            )
+            spec.reclaim(flight[dead].tolist())
+            spec.launch(pool, window[:k])
             slot, visits = spec.take(i)
             commit(i, visits, cells, slot, (out, dom, listing))
             spec.give_back(slot)
