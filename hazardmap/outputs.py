@@ -39,23 +39,14 @@ from hazardmap.fields.season import season_geotiff_layers
 from hazardmap.io import geotiff
 from hazardmap.io import netcdf as nc_writer
 from hazardmap.io.avaframe import write_avaframe_all
-from hazardmap.io.geotiff import cut_to_tiles
-from hazardmap.io.jsonfile import write_json
 from hazardmap.io.netcdf import open_result
 from hazardmap.io.netcdf_bands import write_band_views
 from hazardmap.io.staging import staged_directory
 from hazardmap.io.vector import write_zones_gpkg
 from hazardmap.kernels.terrain import hillshade as kernel_hillshade
 from hazardmap.progress import step
-from hazardmap.statistics import (
-    all_statistics,
-    change_counts,
-    exposure_statistics,
-    write_comparison_csv,
-    write_exposure_rows,
-)
-from hazardmap.version import __version__
-from hazardmap.workflow import OutputConfig, Workflow, resolved_workflow, scenario_parameters
+from hazardmap.statistics import all_statistics, summary_dict, write_tables
+from hazardmap.workflow import OutputConfig, Workflow
 
 log = logging.getLogger(__name__)
 
@@ -67,46 +58,12 @@ def scenario_layer_names(ds: xr.Dataset) -> list[str]:
 
 def summarise(ds: xr.Dataset, wf: Workflow | None, seconds: float) -> dict[str, Any]:
     """summary.json content: parameters, per-scenario counts, areas and statistics."""
-    sizes = cell_sizes(ds)
-    stats = all_statistics(ds)
-    by_name = {s.name: s for s in wf.scenarios} if wf else {}
-    scenarios: dict[str, Any] = {}
-    for name, st in stats.items():
+    depth_means = {}
+    for name in ds["scenario"].values:
         depth = ds["snow_depth"].sel(scenario=name)
-        mean = float(depth.mean(skipna=True))
-        scenarios[name] = {
-            "parameters": scenario_parameters(by_name[name]) if name in by_name else {},
-            "depth_mean_m": mean if np.isfinite(mean) else None,
-            **st,
-        }
-        if "exposure_class" in ds:  # issue 16
-            scenarios[name]["exposure_area_m2"] = exposure_statistics(ds, name, sizes)
-    summary: dict[str, Any] = {
-        "hazardmap_version": __version__,
-        "workflow": resolved_workflow(wf) if wf else None,
-        "dem": {
-            "crs": grid_crs(ds).to_string(),
-            "shape": [int(ds.sizes["y"]), int(ds.sizes["x"])],
-            "valid_cells": int(ds["elevation"].notnull().sum()),
-            "cell_size_m": [float(sizes.dx_m.mean()), float(sizes.dy_m.mean())],
-        },
-        "sigma_star": ds.attrs.get("sigma_star"),
-        "scenarios": scenarios,
-        "attribution": ds.attrs.get("data_attribution"),
-        "seconds": round(seconds, 3),
-    }
-    if "change" in ds:
-        summary["changes"] = {
-            str(p): change_counts(ds["change"].sel(pair=p)) for p in ds["pair"].values
-        }
-    return summary
-
-
-def _tags(ds: xr.Dataset) -> dict[str, str]:
-    tags = {"hazardmap_version": __version__}
-    if ds.attrs.get("data_attribution"):
-        tags["data_attribution"] = str(ds.attrs["data_attribution"])
-    return tags
+        depth_means[str(name)] = float(depth.mean(skipna=True))
+    valid_cells = int(ds["elevation"].notnull().sum())
+    return summary_dict(ds, wf, seconds, all_statistics(ds), depth_means, valid_cells)
 
 
 def scenario_geotiff_layers(ds: xr.Dataset, which: str = "standard") -> list[str]:
@@ -118,7 +75,7 @@ def scenario_geotiff_layers(ds: xr.Dataset, which: str = "standard") -> list[str
 
 def write_geotiffs(ds: xr.Dataset, stage: Path, which: str = "standard") -> None:
     """GeoTIFFs: terrain/, <scenario>/ and changes/ (the standard set, or every layer)."""
-    tags = _tags(ds)
+    tags = geotiff.run_tags(ds)
     (stage / "terrain").mkdir(exist_ok=True)
     terrain = (*TERRAIN_LAYERS, "forest_cover") if which == "all" else geotiff_standard("terrain")
     for name in geotiff.geotiff_layers(ds, terrain):
@@ -253,16 +210,7 @@ def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str,
 
         with step("wrote the QGIS project"):
             write_run_project(ds, stage)
-    if ds.sizes.get("scenario", 0) >= 2:
-        write_comparison_csv(summary["scenarios"], stage / "comparison.csv")
-        exposure = {
-            n: s["exposure_area_m2"]
-            for n, s in summary["scenarios"].items()
-            if "exposure_area_m2" in s
-        }
-        valid = {n: s.get("valid_area_m2") or 0.0 for n, s in summary["scenarios"].items()}
-        write_exposure_rows(exposure, valid, stage / "comparison.csv")  # issue 16
-    write_json(summary, stage / "summary.json")
+    write_tables(summary, stage, ds.sizes.get("scenario", 0))
 
 
 def _timed_format(
@@ -281,7 +229,7 @@ def write_hillshade(ds: xr.Dataset, stage: Path) -> None:
     shade = ds["elevation"].copy(data=hillshade_strips(ds["elevation"], cell_sizes(ds)))
     shade.name = "hillshade"
     shade.attrs = {"long_name": "hillshade (sun from NW, 45°)", "units": "1"}
-    geotiff.write_geotiff(shade, stage / "terrain" / "hillshade.tif", _tags(ds))
+    geotiff.write_geotiff(shade, stage / "terrain" / "hillshade.tif", geotiff.run_tags(ds))
 
 
 #: Rows per strip of :func:`hillshade_strips` (issue 13: bounded temporaries).
@@ -350,16 +298,9 @@ def write_run(
         summary = summarise(ds, wf, time.perf_counter() - start)
         write_all(ds, wf.output, stage, summary)
         if wf.output.per_tile and wf.dem.tiles and "geotiff" in wf.output.formats:
-            write_per_tile(stage, list(wf.dem.tiles))
+            geotiff.cut_run_to_tiles(stage, list(wf.dem.tiles))
         ds.close()
         (stage / ".hazard.tmp.nc").unlink(missing_ok=True)
         if run_log is not None:  # the run's messages, versions and step timings
             (stage / "hazardmap.log").write_text(run_log(), encoding="utf-8")
     return summary
-
-
-def write_per_tile(stage: Path, tiles: list[Path]) -> None:
-    """Cut every GeoTIFF of the run back to the input tiles: ``tiles/<dir>/<layer>/<tile>.tif``."""
-    for tif in sorted(p for p in stage.rglob("*.tif") if "tiles" not in p.relative_to(stage).parts):
-        rel = tif.relative_to(stage).with_suffix("")
-        cut_to_tiles(tif, tiles, stage / "tiles" / rel)

@@ -30,6 +30,7 @@ from hazardmap.exceptions import (
     WorkflowError,
 )
 from hazardmap.fields import critical_stress as fcs
+from hazardmap.fields.backend import is_lazy
 from hazardmap.fields.depth import elevation_gradient_field
 from hazardmap.fields.extent import ForestInput, RoughnessParams
 from hazardmap.fields.layers import ALL_LAYERS, STANDARD_LAYERS
@@ -44,6 +45,7 @@ from hazardmap.mapping import DepthInput, ScenarioInput, depth_on_grid, map_haza
 from hazardmap.outputs import write_run
 from hazardmap.progress import collect_run_log, step
 from hazardmap.series_run import expand_series, has_series, map_series, open_scenario_series
+from hazardmap.stream_run import inputs_streamable, stream_workflow, streamable
 from hazardmap.synthetic import synthetic_dem
 from hazardmap.workflow import DepthSpec, Scenario, Workflow, resolved_workflow
 from hazardmap.workflow.extent import extent_spec
@@ -363,17 +365,25 @@ def check_formats(wf: Workflow, dem: xr.DataArray) -> None:
         check_grid(dem)
 
 
-def map_workflow(wf: Workflow, chunks: int | None = None) -> xr.Dataset:
+def _run_attrs(wf: Workflow) -> dict[str, Any]:
+    attrs: dict[str, Any] = {"workflow": json.dumps(resolved_workflow(wf), default=str)}
+    if wf.dem.attribution:
+        attrs["data_attribution"] = wf.dem.attribution
+    return attrs
+
+
+def map_workflow(
+    wf: Workflow, chunks: int | None = None, dem: xr.DataArray | None = None
+) -> xr.Dataset:
     """Read a workflow's inputs and map every scenario (no files written; lazy if chunked).
 
     Raises:
         UnsupportedError: an option not available in a chunked run, with the CLI fix.
     """
-    dem = load_dem(wf, chunks)
-    check_formats(wf, dem)
-    attrs: dict[str, Any] = {"workflow": json.dumps(resolved_workflow(wf), default=str)}
-    if wf.dem.attribution:
-        attrs["data_attribution"] = wf.dem.attribution
+    if dem is None:
+        dem = load_dem(wf, chunks)
+        check_formats(wf, dem)
+    attrs = _run_attrs(wf)
     if has_series(wf):  # issue 17: one scenario per time step, mapped one after another
         return map_series(expand_series(wf), dem, attrs)
     inputs = scenario_inputs(wf, dem)
@@ -416,6 +426,7 @@ def run_workflow(
     overwrite: bool | None = None,
     chunks: int | None = None,
     scheduler: str | None = None,
+    stream: bool | None = None,
 ) -> RunResult:
     """Run a workflow: check inputs, map every scenario, write outputs atomically.
 
@@ -426,17 +437,45 @@ def run_workflow(
         chunks: block size (cells per side) of a chunked dask run; None: automatic (above
             :data:`AUTO_CHUNK_CELLS` cells); 0: in memory.
         scheduler: address of a dask.distributed scheduler to run on (tcp://host:8786).
+        stream: compute and write an in-memory run by row strips (issue 13,
+            :mod:`hazardmap.stream_run`): None above :data:`STREAM_MIN_CELLS` cells when
+            the workflow allows it, True whenever it allows it, False never.
     """
     start = time.perf_counter()
     out_dir = Path(out) if out is not None else wf.output.dir
     overwrite = wf.output.overwrite if overwrite is None else overwrite
     check_target(out_dir, overwrite)
     with collect_run_log() as run_log, dask_client(scheduler):
+        dem = load_dem(wf, chunks)  # (timed with the mapping, as before)
+        check_formats(wf, dem)
+        inputs = _stream_inputs(wf, dem, stream)
+        if inputs is not None:  # issue 13: computed and written by strips
+            summary = stream_workflow(
+                wf, dem, inputs, _run_attrs(wf), out_dir, overwrite, start, run_log.text
+            )
+            return RunResult(out_dir, summary, time.perf_counter() - start)
         with step(f"read the inputs and mapped {len(wf.scenarios)} scenarios"):
-            ds = map_workflow(wf, chunks)
+            ds = map_workflow(wf, chunks, dem)
         wf = expand_series(wf)  # issue 17: a depth time series -> one scenario per step
         summary = write_run(ds, wf, out_dir, overwrite, start, run_log.text)
     return RunResult(out_dir, summary, time.perf_counter() - start)
+
+
+#: Issue 13: in-memory runs of at least this many cells are streamed when they can be
+#: (:func:`hazardmap.stream_run.streamable`): their peak memory no longer holds the result.
+STREAM_MIN_CELLS = 4096 * 4096
+
+
+def _stream_inputs(
+    wf: Workflow, dem: xr.DataArray, stream: bool | None
+) -> dict[str, ScenarioInput] | None:
+    """The scenario inputs of a run to stream, or None (``stream`` as in run_workflow)."""
+    big = dem.size >= STREAM_MIN_CELLS if stream is None else stream
+    if not big or is_lazy(dem) or not streamable(wf):
+        return None
+    with step("read the scenario inputs"):
+        inputs = scenario_inputs(wf, dem)
+    return inputs if inputs_streamable(inputs) else None
 
 
 @contextmanager

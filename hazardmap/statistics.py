@@ -16,9 +16,12 @@ import numpy as np
 import numpy.typing as npt
 import xarray as xr
 
-from hazardmap.fields.grid import CellSizes, cell_sizes
+from hazardmap.fields.grid import CellSizes, cell_sizes, grid_crs
 from hazardmap.fields.layers import layer
+from hazardmap.io.jsonfile import write_json
 from hazardmap.kernels.classification import CHANGE_MEANINGS, FLAG_MEANINGS, HazardClass
+from hazardmap.version import __version__
+from hazardmap.workflow import Workflow, resolved_workflow, scenario_parameters
 
 OCTANTS = ("N", "NE", "E", "SE", "S", "SW", "W", "NW")
 ELEVATION_BAND_M = 100.0
@@ -31,21 +34,30 @@ def aspect_octant(aspect_deg: npt.NDArray[np.floating[Any]]) -> npt.NDArray[np.i
     return np.where(np.isfinite(idx), idx, -1).astype(np.int8)
 
 
-def _block_sums(
-    hz: npt.NDArray[np.uint8],
-    aspect: npt.NDArray[np.floating[Any]],
-    elev: npt.NDArray[np.floating[Any]],
-    area: npt.NDArray[np.float64],
+def class_sums(
+    hz: npt.NDArray[np.uint8], area: npt.NDArray[np.float64]
 ) -> dict[str, dict[str, float]]:
-    """Partial sums of one block: cells and area per class, triggerable area per octant/band."""
-    out: dict[str, dict[str, float]] = {"cells": {}, "area": {}, "aspect": {}, "band": {}}
+    """Partial sums of one block: cells and area (m²) per hazard class."""
+    out: dict[str, dict[str, float]] = {"cells": {}, "area": {}}
     flat_hz = hz.ravel()
     cells = np.bincount(flat_hz, minlength=256)
     areas = np.bincount(flat_hz, weights=area.ravel(), minlength=256)
     for k, m in FLAG_MEANINGS.items():
         out["cells"][m] = float(cells[k])
         out["area"][m] = float(areas[k])
-    trig = (hz == HazardClass.TRIGGERABLE).ravel()
+    return out
+
+
+def trigger_sums(
+    trig: npt.NDArray[np.bool_],
+    aspect: npt.NDArray[np.floating[Any]],
+    elev: npt.NDArray[np.floating[Any]],
+    area: npt.NDArray[np.float64],
+) -> dict[str, dict[str, float]]:
+    """Partial sums of one block: triggerable area (m²) per aspect octant and 100 m band
+    (``trig``: the triggerable cells, hazard class 3 = triggerable flag 1)."""
+    out: dict[str, dict[str, float]] = {"aspect": {}, "band": {}}
+    trig = trig.ravel()
     t_area = area.ravel()[trig]
     octant = aspect_octant(aspect).ravel()[trig]
     by_octant = np.bincount(octant[octant >= 0], weights=t_area[octant >= 0], minlength=8)
@@ -61,7 +73,19 @@ def _block_sums(
     return out
 
 
-def _add(total: dict[str, dict[str, float]], part: dict[str, dict[str, float]]) -> None:
+def _block_sums(
+    hz: npt.NDArray[np.uint8],
+    aspect: npt.NDArray[np.floating[Any]],
+    elev: npt.NDArray[np.floating[Any]],
+    area: npt.NDArray[np.float64],
+) -> dict[str, dict[str, float]]:
+    """Partial sums of one block: cells and area per class, triggerable area per octant/band."""
+    out = class_sums(hz, area)
+    out.update(trigger_sums(hz == HazardClass.TRIGGERABLE, aspect, elev, area))
+    return out
+
+
+def add_sums(total: dict[str, dict[str, float]], part: dict[str, dict[str, float]]) -> None:
     for group, values in part.items():
         g = total.setdefault(group, {})
         for k, v in values.items():
@@ -97,10 +121,8 @@ def scenario_statistics(ds: xr.Dataset, name: str, sizes: CellSizes) -> dict[str
     hz_da = ds["hazard_class"].sel(scenario=name)
     total: dict[str, dict[str, float]] = {}
     for rs, cs in _blocks(hz_da):
-        area = np.broadcast_to(sizes.area_m2[rs].reshape(-1, 1), hz_da[rs, cs].shape).astype(
-            np.float64
-        )
-        _add(
+        area = strip_area(sizes, rs, hz_da[rs, cs].shape)
+        add_sums(
             total,
             _block_sums(
                 np.asarray(hz_da[rs, cs].values),
@@ -109,6 +131,18 @@ def scenario_statistics(ds: xr.Dataset, name: str, sizes: CellSizes) -> dict[str
                 area,
             ),
         )
+    stats = finish_statistics(total)
+    return {**stats, **_extent_share(ds, name, sizes, stats["valid_area_m2"])}  # issue 15
+
+
+def strip_area(sizes: CellSizes, rs: slice, shape: tuple[int, ...]) -> npt.NDArray[np.float64]:
+    """Cell areas (m², float64) of the rows ``rs`` of a block of ``shape``."""
+    return np.broadcast_to(sizes.area_m2[rs].reshape(-1, 1), shape).astype(np.float64)
+
+
+def finish_statistics(total: dict[str, dict[str, float]]) -> dict[str, Any]:
+    """A scenario's statistics from its summed partial sums (:func:`class_sums`,
+    :func:`trigger_sums`, added up by :func:`add_sums` block after block)."""
     classes = {m: total["area"].get(m, 0.0) for m in FLAG_MEANINGS.values()}
     valid_area = sum(classes.values())
     bands = dict(sorted(total.get("band", {}).items(), key=lambda kv: int(kv[0].split("-")[0])))
@@ -121,7 +155,6 @@ def scenario_statistics(ds: xr.Dataset, name: str, sizes: CellSizes) -> dict[str
         },
         "triggerable_area_by_aspect_m2": {o: total["aspect"].get(o, 0.0) for o in OCTANTS},
         "triggerable_area_by_elevation_m2": bands,
-        **_extent_share(ds, name, sizes, valid_area),  # issue 15
     }
 
 
@@ -246,3 +279,61 @@ def write_exposure_change_rows(change: dict[str, Any], pair: str, path: Path) ->
             w.writerow([pair, "exposure_change", key, f"{value:.2f}", ""])
         for key, value in change["transitions_m2"].items():
             w.writerow([pair, "exposure_transition", key, f"{value:.2f}", ""])
+
+
+# --- issue 13: summary.json and the tables of a run (in memory, chunked or streamed) ---
+def summary_dict(
+    ds: xr.Dataset,
+    wf: Workflow | None,
+    seconds: float,
+    stats: dict[str, dict[str, Any]],
+    depth_means: dict[str, float],
+    valid_cells: int,
+) -> dict[str, Any]:
+    """summary.json content from a run's statistics (:func:`summarise`, or summed strip by
+    strip by a streamed run): ``ds`` gives the grid, attributes and layers present."""
+    sizes = cell_sizes(ds)
+    by_name = {s.name: s for s in wf.scenarios} if wf else {}
+    scenarios: dict[str, Any] = {}
+    for name, st in stats.items():
+        mean = depth_means[name]
+        scenarios[name] = {
+            "parameters": scenario_parameters(by_name[name]) if name in by_name else {},
+            "depth_mean_m": mean if np.isfinite(mean) else None,
+            **st,
+        }
+        if "exposure_class" in ds:  # issue 16
+            scenarios[name]["exposure_area_m2"] = exposure_statistics(ds, name, sizes)
+    summary: dict[str, Any] = {
+        "hazardmap_version": __version__,
+        "workflow": resolved_workflow(wf) if wf else None,
+        "dem": {
+            "crs": grid_crs(ds).to_string(),
+            "shape": [int(ds.sizes["y"]), int(ds.sizes["x"])],
+            "valid_cells": valid_cells,
+            "cell_size_m": [float(sizes.dx_m.mean()), float(sizes.dy_m.mean())],
+        },
+        "sigma_star": ds.attrs.get("sigma_star"),
+        "scenarios": scenarios,
+        "attribution": ds.attrs.get("data_attribution"),
+        "seconds": round(seconds, 3),
+    }
+    if "change" in ds:
+        summary["changes"] = {
+            str(p): change_counts(ds["change"].sel(pair=p)) for p in ds["pair"].values
+        }
+    return summary
+
+
+def write_tables(summary: dict[str, Any], stage: Path, n_scenarios: int) -> None:
+    """comparison.csv (with ≥ 2 scenarios) and summary.json, the last files of a run."""
+    if n_scenarios >= 2:
+        write_comparison_csv(summary["scenarios"], stage / "comparison.csv")
+        exposure = {
+            n: s["exposure_area_m2"]
+            for n, s in summary["scenarios"].items()
+            if "exposure_area_m2" in s
+        }
+        valid = {n: s.get("valid_area_m2") or 0.0 for n, s in summary["scenarios"].items()}
+        write_exposure_rows(exposure, valid, stage / "comparison.csv")  # issue 16
+    write_json(summary, stage / "summary.json")

@@ -34,6 +34,7 @@ FLOORS: dict[str, int] = {
     "hazardmap.reports": 6,
     "hazardmap.outputs": 7,
     "hazardmap.results": 7,
+    "hazardmap.stream_run": 7,  # issue 13: the streamed in-memory run (imports mapping, outputs)
     "hazardmap.series_run": 7,  # issue 17: a time series as a scenario set (imports mapping)
     "hazardmap.pipeline": 8,
     "hazardmap.cli": 9,

@@ -45,6 +45,7 @@ from hazardmap.io.atomic import atomic_file
 from hazardmap.io.band_stats import BandStats, band_statistics
 from hazardmap.io.styles import class_colours, class_meanings, is_categorical, write_qml
 from hazardmap.io.tiles import tile_names, tile_windows
+from hazardmap.version import __version__
 
 log = logging.getLogger(__name__)
 
@@ -285,7 +286,22 @@ def geotiff_layers(ds: xr.Dataset, names: Iterable[str]) -> list[str]:
     return [n for n in names if n in ds.data_vars]
 
 
+def run_tags(ds: xr.Dataset) -> dict[str, str]:
+    """Dataset tags of every GeoTIFF of a run: the version, the data attribution."""
+    tags = {"hazardmap_version": __version__}
+    if ds.attrs.get("data_attribution"):
+        tags["data_attribution"] = str(ds.attrs["data_attribution"])
+    return tags
+
+
 # --------------------------------------------------------------------------- per-tile cuts
+
+
+def cut_run_to_tiles(stage: Path, tiles: list[Path]) -> None:
+    """Cut every GeoTIFF of a run back to the input tiles: ``tiles/<dir>/<layer>/<tile>.tif``."""
+    for tif in sorted(p for p in stage.rglob("*.tif") if "tiles" not in p.relative_to(stage).parts):
+        rel = tif.relative_to(stage).with_suffix("")
+        cut_to_tiles(tif, tiles, stage / "tiles" / rel)
 
 
 def cut_to_tiles(

@@ -1,0 +1,436 @@
+"""The streamed in-memory run (issue 13): compute by row strips, write each strip, drop it.
+
+An in-memory run of a large grid held its whole result (31 B/cell) and its intermediates
+before writing; here only the DEM and what must be global stay in memory — per scenario the
+collapse domain W, the flat zones F and the triggerable flag T (3 B/cell) for scipy's
+``label``, and one scenario's component labels (4 B/cell) at a time. Two passes over strips
+of :data:`STREAM_ROWS` rows:
+
+1. terrain (``kernels.fused.terrain_into`` with a one-row halo), every scenario's depth,
+   thickness, τ, τ/τ* and flags (``scenario_into``), the hillshade: written to ``hazard.nc``
+   (:class:`~hazardmap.io.strips.NetcdfRows`) and the GeoTIFFs
+   (:class:`~hazardmap.io.strips.GeotiffRows`) in a worker thread while the next strip is
+   computed; the triggerable statistics by aspect and elevation summed as they pass;
+2. per scenario: the components of W, then remote-trigger flags and classes by strip
+   (``classes_into``), written the same way, the class areas summed.
+
+Same values as the in-memory run (the same fused kernels on the same cells; the statistics
+summed over the same strips in the same order); the NetCDF structure is the chunked run's
+(``map_hazard`` on a lazy DEM, never computed) with the in-memory run's ``depth_mean_m`` and
+``depth_max_m``. Used by :func:`hazardmap.pipeline.run_workflow` for large in-memory runs of
+the standard layers written as NetCDF and/or GeoTIFF (:func:`streamable`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import xarray as xr
+
+from hazardmap.fields.grid import CellSizes, cell_sizes
+from hazardmap.fields.layers import STANDARD_LAYERS, geotiff_standard
+from hazardmap.io import geotiff
+from hazardmap.io import netcdf as nc_writer
+from hazardmap.io.strips import GeotiffRows, NetcdfRows
+from hazardmap.kernels import fused as kfused
+from hazardmap.kernels.terrain import hillshade as kernel_hillshade
+from hazardmap.mapping import ScenarioInput, map_hazard
+from hazardmap.mapping.core import depth_on_grid
+from hazardmap.progress import step
+from hazardmap.statistics import (
+    add_sums,
+    class_sums,
+    finish_statistics,
+    strip_area,
+    summary_dict,
+    trigger_sums,
+    write_tables,
+)
+from hazardmap.workflow import Workflow
+
+#: Rows per strip: a multiple of the NetCDF chunk (512) and of the statistics' strips (1024).
+STREAM_ROWS = 1024
+#: Layers computed in the first pass (the remote-trigger flag and the classes: the second).
+FIRST_PASS = ("snow_depth", "slab_thickness", "shear_stress", "stress_ratio", "triggerable")
+Arr = npt.NDArray[Any]
+
+
+def streamable(wf: Workflow) -> bool:
+    """Whether a workflow's run can be streamed: the standard layers of the fused kernels
+    (no wind, extent, forest, roughness, runout, uncertainty, τ* raster, trigger distance,
+    time series or comparison pairs), written as zlib NetCDF and/or standard GeoTIFFs."""
+    out, c = wf.output, wf.connectivity
+    plain = all(
+        s.wind is None
+        and s.weak_layer.extent is None
+        and s.depth.series is None
+        and (s.weak_layer.temperature is None or s.weak_layer.temperature.t_k is not None)
+        for s in wf.scenarios
+    )
+    return (
+        plain
+        and set(out.formats) <= {"netcdf", "geotiff"}
+        and out.layers == "standard"
+        and out.geotiff_layers == "standard"
+        and out.netcdf_compression == "zlib"
+        and not wf.compare_pairs
+        and not wf.uncertainty
+        and wf.runout is None
+        and wf.terrain.forest_raster is None
+        and wf.terrain.roughness is None
+        and not c.trigger_distance
+        and c.max_propagation_m is None
+    )
+
+
+def inputs_streamable(inputs: Mapping[str, ScenarioInput]) -> bool:
+    """The resolved inputs are fused-kernel inputs: numbers for τ*, in-memory depths."""
+    return all(
+        not isinstance(i.tau_star_pa, xr.DataArray)
+        and i.uncertainty is None
+        and i.wind is None
+        and i.extent is None
+        and i.layer_mask is None
+        and not (isinstance(i.depth, xr.DataArray) and i.depth.chunks is not None)
+        for i in inputs.values()
+    )
+
+
+@dataclass
+class _Scenario:
+    """One scenario's parameters, its global flags and its sums."""
+
+    name: str
+    index: int
+    depth: float | npt.NDArray[np.float32]
+    params: kfused.ScenarioParams
+    flags: kfused.ScenarioArrays  #: W, F, T on the whole grid; no float layers
+    sums: dict[str, dict[str, float]] = field(default_factory=dict)
+    depth_sum: float = 0.0
+    depth_count: int = 0
+    depth_max: float = -math.inf
+
+    def add_depth(self, depth: npt.NDArray[np.float32]) -> None:
+        """Mean and maximum as ``mapping.coords._mean_max`` sums them (512-row strips)."""
+        for r in range(0, depth.shape[0], 512):
+            part = depth[r : r + 512]
+            finite = np.isfinite(part)
+            n = int(np.count_nonzero(finite))
+            if n:
+                values = part[finite]
+                self.depth_sum += float(values.sum(dtype=np.float64))
+                self.depth_count += n
+                self.depth_max = max(self.depth_max, float(values.max()))
+
+    @property
+    def mean_max(self) -> tuple[float, float]:
+        if not self.depth_count:
+            return math.nan, math.nan
+        return self.depth_sum / self.depth_count, self.depth_max
+
+
+def _no_floats() -> npt.NDArray[np.float32]:
+    return np.empty((0, 0), np.float32)
+
+
+def _flags_view(
+    flags: kfused.ScenarioArrays, rows: slice, floats: list[npt.NDArray[np.float32]]
+) -> kfused.ScenarioArrays:
+    """Rows of a scenario's flags, with the strip's float layers (or empty placeholders)."""
+    a, b, c, d = floats or [_no_floats()] * 4
+    return kfused.ScenarioArrays(
+        a, b, c, d, flags.triggerable[rows], flags.domain[rows], flags.flat[rows]
+    )
+
+
+def _scenarios(
+    wf: Workflow, dem: xr.DataArray, inputs: Mapping[str, ScenarioInput]
+) -> list[_Scenario]:
+    from hazardmap.fields.depth import uniform_depth
+
+    shape, p = dem.shape, wf.connectivity
+    out = []
+    for k, (name, inp) in enumerate(inputs.items()):
+        depth: float | npt.NDArray[np.float32]
+        if isinstance(inp.depth, xr.DataArray):
+            depth = np.asarray(depth_on_grid(inp.depth, dem, name).values)
+        else:  # checked as the in-memory run checks it
+            uniform_depth(float(inp.depth), dem[:1, :1], name)
+            depth = float(inp.depth)
+        rho = inp.density_kg_m3 if inp.density_kg_m3 is not None else wf.density_kg_m3
+        tau = inp.tau_star_pa if inp.tau_star_pa is not None else wf.tau_star_pa
+        params = kfused.ScenarioParams(rho, float(tau), p.min_depth_m, p.flat_slope_max_deg)
+        e = _no_floats()
+        t, w, f = np.empty(shape, np.uint8), np.empty(shape, bool), np.empty(shape, bool)
+        flags = kfused.ScenarioArrays(e, e, e, e, t, w, f)
+        out.append(_Scenario(name, k, depth, params, flags))
+    return out
+
+
+def template(
+    wf: Workflow, dem: xr.DataArray, inputs: Mapping[str, ScenarioInput], attrs: Mapping[str, Any]
+) -> xr.Dataset:
+    """The result's structure: ``map_hazard`` on the DEM as a lazy array (never computed),
+    with the in-memory run's depth coordinates (placeholders, set when known)."""
+    lazy_inputs = {
+        n: i if not isinstance(i.depth, xr.DataArray) else _lazy_depth(i, dem)
+        for n, i in inputs.items()
+    }
+    ds = map_hazard(
+        dem.chunk({"y": STREAM_ROWS, "x": -1}),
+        lazy_inputs,
+        density_kg_m3=wf.density_kg_m3,
+        tau_star_pa=wf.tau_star_pa,
+        connectivity=wf.connectivity,
+        attrs=attrs,
+        layers=STANDARD_LAYERS,
+    )
+    nan = np.full(len(inputs), np.nan)
+    grid_mapping = ds["spatial_ref"]  # after the scenario coordinates, as in memory
+    return (
+        ds.drop_vars("spatial_ref")
+        .assign_coords(
+            depth_mean_m=("scenario", nan, {"units": "m", "long_name": "mean vertical snow depth"}),
+            depth_max_m=(
+                "scenario",
+                nan,
+                {"units": "m", "long_name": "maximum vertical snow depth"},
+            ),
+        )
+        .assign_coords(spatial_ref=grid_mapping)
+    )
+
+
+def _lazy_depth(inp: ScenarioInput, dem: xr.DataArray) -> ScenarioInput:
+    """A depth array's placeholder for :func:`template` (its source, not its values)."""
+    source = inp.depth.attrs.get("source", "array") if isinstance(inp.depth, xr.DataArray) else ""
+    depth = xr.zeros_like(dem, np.float32).chunk({"y": STREAM_ROWS, "x": -1})
+    depth.attrs = {"source": source}
+    return replace(inp, depth=depth)
+
+
+def strips(ny: int, rows: int = STREAM_ROWS) -> Iterator[tuple[int, int]]:
+    """(r0, r1) of the strips of a grid of ``ny`` rows."""
+    for r0 in range(0, ny, rows):
+        yield r0, min(ny, r0 + rows)
+
+
+class _Writers:
+    """The run's NetCDF (if asked) and GeoTIFF writers, fed strips in one worker thread."""
+
+    def __init__(self, ds: xr.Dataset, stage: Path, formats: tuple[str, ...]) -> None:
+        tags = geotiff.run_tags(ds)
+        self.nc = NetcdfRows(stage / "hazard.nc") if "netcdf" in formats else None
+        self.tifs: dict[tuple[str, int | None], GeotiffRows] = {}
+        if "geotiff" in formats:
+            self._open_tifs(ds, stage, tags)
+        self.pool = ThreadPoolExecutor(1, thread_name_prefix="strip-writer")
+        self.cog_pool = ThreadPoolExecutor(1, thread_name_prefix="cog-copy")
+        self.pending: Future[None] | None = None
+
+    def _open_tifs(self, ds: xr.Dataset, stage: Path, tags: dict[str, str]) -> None:
+        (stage / "terrain").mkdir(exist_ok=True)
+        for name in (n for n in geotiff_standard("terrain") if n in ds.data_vars):
+            self.tifs[name, None] = GeotiffRows(ds[name], stage / "terrain" / f"{name}.tif", tags)
+        shade = ds["elevation"].rename("hillshade")
+        shade.attrs = {"long_name": "hillshade (sun from NW, 45°)", "units": "1"}
+        self.tifs["hillshade", None] = GeotiffRows(shade, stage / "terrain" / "hillshade.tif", tags)
+        for k, scen in enumerate(str(s) for s in ds["scenario"].values):
+            (stage / scen).mkdir(exist_ok=True)
+            for name in (n for n in STANDARD_LAYERS if n in geotiff_standard("scenario")):
+                da = ds[name].isel(scenario=k)
+                self.tifs[name, k] = GeotiffRows(da, stage / scen / f"{name}.tif", tags)
+
+    def submit(
+        self, r0: int, layers: list[tuple[str, int | None, Arr]], after: Callable[[], None]
+    ) -> None:
+        """Write ``layers`` (name, scenario index, rows from ``r0``) while the caller computes
+        the next strip; ``after`` (sums of the strip) runs in the worker too."""
+        self.wait()
+        self.pending = self.pool.submit(self._write, r0, layers, after)
+
+    def _write(
+        self, r0: int, layers: list[tuple[str, int | None, Arr]], after: Callable[[], None]
+    ) -> None:
+        for name, index, values in layers:
+            if self.nc is not None and name != "hillshade":
+                self.nc.write(name, values, r0, index)
+            tif = self.tifs.get((name, index))
+            if tif is not None:
+                tif.write(values, r0)
+        after()
+
+    def wait(self) -> None:
+        if self.pending is not None:
+            self.pending.result()
+            self.pending = None
+
+    def finish(self, names: tuple[str, ...]) -> list[Future[None]]:
+        """COG copies of the layers ``names`` (all scenarios), in the worker."""
+        self.wait()
+        done = [t for (n, _), t in self.tifs.items() if n in names]
+        for key in [k for k in self.tifs if k[0] in names]:
+            del self.tifs[key]
+        return [self.cog_pool.submit(t.finish) for t in done]
+
+    def close(self, coords: Mapping[str, Arr] | None = None) -> None:
+        self.wait()
+        self.cog_pool.shutdown()
+        for t in self.tifs.values():
+            t.abort()
+        self.pool.shutdown()
+        if self.nc is not None:
+            self.nc.close(coords)
+
+
+@dataclass
+class _Grid:
+    """The DEM as float32 rows, its cell sizes, and the valid cells counted so far."""
+
+    z: npt.NDArray[np.float32]
+    sizes: CellSizes
+    shade: bool  #: the hillshade is written (GeoTIFFs asked for)
+    valid_cells: int = 0
+
+
+def _terrain_strip(g: _Grid, r0: int, r1: int) -> list[tuple[str, int | None, Arr]]:
+    """Elevation, slope, aspect (and hillshade) of rows r0..r1−1, with a one-row halo."""
+    ny, nx = g.z.shape
+    a, b = max(0, r0 - 1), min(ny, r1 + 1)
+    halo = kfused.Halo(top=r0 > 0, bottom=r1 < ny)
+    slope, aspect = (np.empty((r1 - r0, nx), np.float32) for _ in range(2))
+    dx, dy = g.sizes.dx_m[a:b], g.sizes.dy_m[a:b]
+    kfused.terrain_into(g.z[a:b], dx, dy, slope, aspect, halo)
+    layers: list[tuple[str, int | None, Arr]] = [
+        ("elevation", None, g.z[r0:r1]),
+        ("slope", None, slope),
+        ("aspect", None, aspect),
+    ]
+    if g.shade:  # as outputs.hillshade_strips (a 3 × 3 stencil: any strip height)
+        layers.append(("hillshade", None, kernel_hillshade(g.z[a:b], dx, dy)[r0 - a : r1 - a]))
+    return layers
+
+
+def _first_pass(g: _Grid, scens: list[_Scenario], w: _Writers) -> None:
+    """Terrain and every scenario's first-pass layers, strip by strip, written as computed."""
+    nx = g.z.shape[1]
+    for r0, r1 in strips(g.z.shape[0]):
+        rows = slice(r0, r1)
+        layers = _terrain_strip(g, r0, r1)
+        aspect = layers[2][2]
+        per_scenario = []
+        for s in scens:
+            floats = [np.empty((r1 - r0, nx), np.float32) for _ in range(4)]
+            out = _flags_view(s.flags, rows, floats)
+            depth = s.depth if isinstance(s.depth, float) else s.depth[rows]
+            kfused.scenario_into(layers[1][2], depth, s.params, out)
+            per_scenario.append(out)
+            layers += [(n, s.index, getattr(out, n)) for n in FIRST_PASS]
+
+        def sums(rows: slice = rows, aspect: Arr = aspect, outs: list[Any] = per_scenario) -> None:
+            elev = g.z[rows]
+            area = strip_area(g.sizes, rows, elev.shape)
+            g.valid_cells += int(np.count_nonzero(~np.isnan(elev)))
+            for s, out in zip(scens, outs, strict=True):
+                add_sums(s.sums, trigger_sums(out.triggerable == 1, aspect, elev, area))
+                s.add_depth(out.snow_depth)
+
+        w.submit(r0, layers, sums)
+
+
+def _second_pass(
+    g: _Grid, s: _Scenario, w: _Writers, connectivity: int, previous: kfused.Components | None
+) -> kfused.Components:
+    """One scenario's components of W, then its remote-trigger flags and classes by strip."""
+    comp, hit = kfused.label_components(
+        _flags_view(s.flags, slice(None), []), connectivity, previous
+    )
+    nx = g.z.shape[1]
+    for r0, r1 in strips(g.z.shape[0]):
+        rows = slice(r0, r1)
+        remote, hazard = (np.empty((r1 - r0, nx), np.uint8) for _ in range(2))
+        kfused.classes_into(
+            _flags_view(s.flags, rows, []), (comp.labels[rows], hit), remote, hazard
+        )
+
+        def sums(rows: slice = rows, hazard: Arr = hazard) -> None:
+            add_sums(s.sums, class_sums(hazard, strip_area(g.sizes, rows, hazard.shape)))
+
+        w.submit(r0, [("remote_trigger", s.index, remote), ("hazard_class", s.index, hazard)], sums)
+    return comp
+
+
+def _stream(
+    ds: xr.Dataset, dem: xr.DataArray, scens: list[_Scenario], wf: Workflow, stage: Path
+) -> int:
+    """Both passes into ``stage``; the number of valid cells."""
+    formats = wf.output.formats
+    if "netcdf" in formats:
+        out, encoding = nc_writer.cf_dataset(ds)
+        nc_writer.write_structure(out, encoding, stage / "hazard.nc")
+    g = _Grid(np.asarray(dem.values, np.float32), cell_sizes(ds), "geotiff" in formats)
+    w = _Writers(ds, stage, formats)
+    coords: dict[str, Arr] = {}
+    try:
+        _first_pass(g, scens, w)
+        copies = w.finish(("slope", "hillshade", *FIRST_PASS))
+        stats = [s.mean_max for s in scens]
+        coords = {
+            "depth_mean_m": np.array([m for m, _ in stats]),
+            "depth_max_m": np.array([mx for _, mx in stats]),
+        }
+        previous = None
+        for s in scens:
+            previous = _second_pass(g, s, w, wf.connectivity.connectivity, previous)
+        copies += w.finish(("remote_trigger", "hazard_class"))
+        for future in copies:
+            future.result()
+    finally:
+        w.close(coords)
+    return g.valid_cells
+
+
+def stream_workflow(
+    wf: Workflow,
+    dem: xr.DataArray,
+    inputs: Mapping[str, ScenarioInput],
+    attrs: Mapping[str, Any],
+    out_dir: Path,
+    overwrite: bool,
+    start: float,
+    run_log: Callable[[], str] | None = None,
+) -> dict[str, Any]:
+    """Map and write a streamable workflow (:func:`streamable`) atomically; its summary."""
+    from hazardmap.io.netcdf_bands import write_band_views
+    from hazardmap.io.qgis_project import write_run_project
+    from hazardmap.io.staging import staged_directory
+
+    ds = template(wf, dem, inputs, attrs)
+    scens = _scenarios(wf, dem, inputs)
+    formats = wf.output.formats
+    with staged_directory(out_dir, overwrite) as stage:
+        with step(f"mapped and wrote {len(scens)} scenarios by strips"):
+            valid = _stream(ds, dem, scens, wf, stage)
+        stats = {s.name: finish_statistics(s.sums) for s in scens}
+        means = {s.name: s.mean_max[0] for s in scens}
+        summary = summary_dict(ds, wf, time.perf_counter() - start, stats, means, valid)
+        if "netcdf" in formats and "geotiff" not in formats:  # as outputs.write_all
+            views = {*(n for n in STANDARD_LAYERS if n in geotiff_standard("scenario")), "change"}
+            write_band_views(stage / "hazard.nc", views)
+        if "geotiff" in formats:
+            with step("wrote the QGIS project"):
+                write_run_project(ds, stage)
+        write_tables(summary, stage, len(scens))
+        if wf.output.per_tile and wf.dem.tiles and "geotiff" in formats:
+            geotiff.cut_run_to_tiles(stage, list(wf.dem.tiles))
+        if run_log is not None:
+            (stage / "hazardmap.log").write_text(run_log(), encoding="utf-8")
+    return summary
