@@ -31,6 +31,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import dask.array as dsa
 import numpy as np
 import numpy.typing as npt
 import xarray as xr
@@ -175,45 +176,56 @@ def _scenarios(
     return out
 
 
+#: Side (cells) of the stand-in grid :func:`template` maps to get the result's structure.
+_SMALL = 4
+
+
 def template(
     wf: Workflow, dem: xr.DataArray, inputs: Mapping[str, ScenarioInput], attrs: Mapping[str, Any]
 ) -> xr.Dataset:
-    """The result's structure: ``map_hazard`` on the DEM as a lazy array (never computed),
-    with the in-memory run's depth coordinates (placeholders, set when known)."""
-    lazy_inputs = {
-        n: i if not isinstance(i.depth, xr.DataArray) else _lazy_depth(i, dem)
-        for n, i in inputs.items()
-    }
-    ds = map_hazard(
-        dem.chunk({"y": STREAM_ROWS, "x": -1}),
-        lazy_inputs,
+    """The result's structure, as the in-memory run builds it, without its values.
+
+    ``map_hazard`` on a 4 × 4 stand-in (the DEM's top-left corner, zeros: its origin, cell
+    size and CRS, so the grid mapping is the DEM's), then each layer a lazy placeholder of
+    the DEM's shape (never computed) on the DEM's coordinates; ``depth_mean_m`` and
+    ``depth_max_m`` are set when known."""
+    corner = dem.isel(y=slice(0, _SMALL), x=slice(0, _SMALL))
+    corner = corner.copy(data=np.zeros(corner.shape, np.float32))
+    small_inputs = {n: _small_depth(i, corner) for n, i in inputs.items()}
+    small = map_hazard(
+        corner,
+        small_inputs,
         density_kg_m3=wf.density_kg_m3,
         tau_star_pa=wf.tau_star_pa,
         connectivity=wf.connectivity,
         attrs=attrs,
         layers=STANDARD_LAYERS,
     )
-    nan = np.full(len(inputs), np.nan)
-    grid_mapping = ds["spatial_ref"]  # after the scenario coordinates, as in memory
-    return (
-        ds.drop_vars("spatial_ref")
-        .assign_coords(
-            depth_mean_m=("scenario", nan, {"units": "m", "long_name": "mean vertical snow depth"}),
-            depth_max_m=(
-                "scenario",
-                nan,
-                {"units": "m", "long_name": "maximum vertical snow depth"},
-            ),
-        )
-        .assign_coords(spatial_ref=grid_mapping)
+    variables: dict[str, Any] = {}
+    for name, var in small.variables.items():
+        if name in ("x", "y"):
+            var = xr.Variable(var.dims, dem[name].values, var.attrs, var.encoding)
+        elif "y" in var.dims:
+            shape = tuple(dem.sizes.get(d, n) for d, n in zip(var.dims, var.shape, strict=True))
+            chunks = tuple(1 if d == "scenario" else -1 for d in var.dims)
+            data = dsa.empty(shape, var.dtype, chunks=chunks)
+            var = xr.Variable(var.dims, data, var.attrs, var.encoding)
+        variables[str(name)] = var
+    coords = [str(n) for n in small.coords]
+    ds = xr.Dataset(
+        {n: v for n, v in variables.items() if n not in coords},
+        coords={n: v for n, v in variables.items() if n in coords},
+        attrs=small.attrs,
     )
+    return ds[list(small.variables)] if list(ds.variables) != list(small.variables) else ds
 
 
-def _lazy_depth(inp: ScenarioInput, dem: xr.DataArray) -> ScenarioInput:
-    """A depth array's placeholder for :func:`template` (its source, not its values)."""
-    source = inp.depth.attrs.get("source", "array") if isinstance(inp.depth, xr.DataArray) else ""
-    depth = xr.zeros_like(dem, np.float32).chunk({"y": STREAM_ROWS, "x": -1})
-    depth.attrs = {"source": source}
+def _small_depth(inp: ScenarioInput, corner: xr.DataArray) -> ScenarioInput:
+    """A scenario's input on the stand-in grid (a depth array's source, not its values)."""
+    if not isinstance(inp.depth, xr.DataArray):
+        return inp
+    depth = corner.copy(data=np.full(corner.shape, 1.0, np.float32))
+    depth.attrs = {"source": inp.depth.attrs.get("source", "array")}
     return replace(inp, depth=depth)
 
 
