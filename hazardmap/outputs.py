@@ -43,7 +43,7 @@ from hazardmap.io.netcdf import open_result
 from hazardmap.io.netcdf_bands import write_band_views
 from hazardmap.io.staging import staged_directory
 from hazardmap.io.vector import write_zones_gpkg
-from hazardmap.kernels.terrain import hillshade as kernel_hillshade
+from hazardmap.kernels.fused_shade import hillshade_into
 from hazardmap.progress import step
 from hazardmap.statistics import all_statistics, summary_dict, write_tables
 from hazardmap.workflow import OutputConfig, Workflow
@@ -232,22 +232,13 @@ def write_hillshade(ds: xr.Dataset, stage: Path) -> None:
     geotiff.write_geotiff(shade, stage / "terrain" / "hillshade.tif", geotiff.run_tags(ds))
 
 
-#: Rows per strip of :func:`hillshade_strips` (issue 13: bounded temporaries).
-HILLSHADE_ROWS = 256
-
-
 def hillshade_strips(dem: xr.DataArray, sizes: CellSizes) -> npt.NDArray[np.float32]:
-    """:func:`hazardmap.fields.terrain.hillshade` of an in-memory DEM, computed in strips of
-    :data:`HILLSHADE_ROWS` rows with a one-row halo: the same values (the Horn stencil is
-    3 × 3) without the full-grid float temporaries (the peak RSS of a run was here)."""
+    """:func:`hazardmap.fields.terrain.hillshade` of an in-memory DEM, by
+    :func:`hazardmap.kernels.fused_shade.hillshade_into`: the same values (tests) in row
+    strips, without full-grid float temporaries (the peak RSS of a run was here)."""
     z = np.asarray(dem.values, np.float32)
     out = np.empty(z.shape, np.float32)
-    ny = z.shape[0]
-    for r0 in range(0, ny, HILLSHADE_ROWS):
-        r1 = min(ny, r0 + HILLSHADE_ROWS)
-        a, b = max(0, r0 - 1), min(ny, r1 + 1)
-        part = kernel_hillshade(z[a:b], sizes.dx_m[a:b], sizes.dy_m[a:b])
-        out[r0:r1] = part[r0 - a : r1 - a]
+    hillshade_into(z, sizes.dx_m, sizes.dy_m, out)
     return out
 
 

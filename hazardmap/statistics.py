@@ -59,7 +59,7 @@ def trigger_sums(
     out: dict[str, dict[str, float]] = {"aspect": {}, "band": {}}
     trig = trig.ravel()
     t_area = area.ravel()[trig]
-    octant = aspect_octant(aspect).ravel()[trig]
+    octant = aspect_octant(aspect.ravel()[trig])  # elementwise: select first (issue 13)
     by_octant = np.bincount(octant[octant >= 0], weights=t_area[octant >= 0], minlength=8)
     out["aspect"] = {o: float(by_octant[i]) for i, o in enumerate(OCTANTS)}
     t_elev = elev.ravel()[trig]

@@ -28,6 +28,7 @@ import time
 from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +43,7 @@ from hazardmap.io import geotiff
 from hazardmap.io import netcdf as nc_writer
 from hazardmap.io.strips import GeotiffRows, NetcdfRows
 from hazardmap.kernels import fused as kfused
-from hazardmap.kernels.terrain import hillshade as kernel_hillshade
+from hazardmap.kernels.fused_shade import hillshade_into
 from hazardmap.mapping import ScenarioInput, map_hazard
 from hazardmap.mapping.core import depth_on_grid
 from hazardmap.progress import step
@@ -247,6 +248,7 @@ class _Writers:
         self.pool = ThreadPoolExecutor(1, thread_name_prefix="strip-writer")
         self.cog_pool = ThreadPoolExecutor(1, thread_name_prefix="cog-copy")
         self.pending: Future[None] | None = None
+        self.side_jobs: list[Future[None]] = []
 
     def _open_tifs(self, ds: xr.Dataset, stage: Path, tags: dict[str, str]) -> None:
         (stage / "terrain").mkdir(exist_ok=True)
@@ -280,14 +282,21 @@ class _Writers:
                 tif.write(values, r0)
         after()
 
+    def side(self, job: Callable[[], None]) -> None:
+        """Run ``job`` in the COG-copy thread (idle in the first pass), in order."""
+        self.side_jobs.append(self.cog_pool.submit(job))
+
     def wait(self) -> None:
         if self.pending is not None:
             self.pending.result()
             self.pending = None
 
     def finish(self, names: tuple[str, ...]) -> list[Future[None]]:
-        """COG copies of the layers ``names`` (all scenarios), in the worker."""
+        """COG copies of the layers ``names`` (all scenarios), in the COG-copy thread."""
         self.wait()
+        for job in self.side_jobs:
+            job.result()
+        self.side_jobs.clear()
         done = [t for (n, _), t in self.tifs.items() if n in names]
         for key in [k for k in self.tifs if k[0] in names]:
             del self.tifs[key]
@@ -309,7 +318,6 @@ class _Grid:
 
     z: npt.NDArray[np.float32]
     sizes: CellSizes
-    shade: bool  #: the hillshade is written (GeoTIFFs asked for)
     valid_cells: int = 0
 
 
@@ -326,9 +334,18 @@ def _terrain_strip(g: _Grid, r0: int, r1: int) -> list[tuple[str, int | None, Ar
         ("slope", None, slope),
         ("aspect", None, aspect),
     ]
-    if g.shade:  # as outputs.hillshade_strips (a 3 × 3 stencil: any strip height)
-        layers.append(("hillshade", None, kernel_hillshade(g.z[a:b], dx, dy)[r0 - a : r1 - a]))
     return layers
+
+
+def _hillshade_strip(g: _Grid, tif: GeotiffRows, r0: int, r1: int) -> None:
+    """The hillshade of rows r0..r1−1 (``kernels.terrain.hillshade``'s values, as
+    ``outputs.hillshade_strips``: a 3 × 3 stencil with a one-row halo), written."""
+    ny = g.z.shape[0]
+    a, b = max(0, r0 - 1), min(ny, r1 + 1)
+    shade = np.empty((r1 - r0, g.z.shape[1]), np.float32)
+    halo = kfused.Halo(top=r0 > 0, bottom=r1 < ny)
+    hillshade_into(g.z[a:b], g.sizes.dx_m[a:b], g.sizes.dy_m[a:b], shade, halo, threads=1)
+    tif.write(shade, r0)
 
 
 def _first_pass(g: _Grid, scens: list[_Scenario], w: _Writers) -> None:
@@ -337,6 +354,9 @@ def _first_pass(g: _Grid, scens: list[_Scenario], w: _Writers) -> None:
     for r0, r1 in strips(g.z.shape[0]):
         rows = slice(r0, r1)
         layers = _terrain_strip(g, r0, r1)
+        shade = w.tifs.get(("hillshade", None))
+        if shade is not None:  # beside the strip writer, in the thread the COG copies use later
+            w.side(partial(_hillshade_strip, g, shade, r0, r1))
         aspect = layers[2][2]
         per_scenario = []
         for s in scens:
@@ -388,7 +408,7 @@ def _stream(
     if "netcdf" in formats:
         out, encoding = nc_writer.cf_dataset(ds)
         nc_writer.write_structure(out, encoding, stage / "hazard.nc")
-    g = _Grid(np.asarray(dem.values, np.float32), cell_sizes(ds), "geotiff" in formats)
+    g = _Grid(np.asarray(dem.values, np.float32), cell_sizes(ds))
     w = _Writers(ds, stage, formats)
     coords: dict[str, Arr] = {}
     try:

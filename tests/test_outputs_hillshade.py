@@ -8,6 +8,7 @@ import pytest
 from hazardmap import outputs
 from hazardmap.fields import terrain as ft
 from hazardmap.fields.grid import CellSizes, cell_sizes
+from hazardmap.kernels import fused as kfused
 from hazardmap.synthetic import synthetic_dem
 
 
@@ -25,7 +26,7 @@ def test_hillshade_in_strips_equals_the_whole_grid(
         sizes = CellSizes(
             sizes.dx_m * np.linspace(0.8, 1.2, 50).reshape(sizes.dx_m.shape), sizes.dy_m
         )
-    monkeypatch.setattr(outputs, "HILLSHADE_ROWS", 7)  # 50 = 7 × 7 + 1
+    monkeypatch.setattr(kfused, "STRIP_CELLS", 7 * 40)  # strips of 7 rows: 50 = 7 × 7 + 1
     strips = outputs.hillshade_strips(dem, sizes)
     whole = ft.hillshade(dem, sizes)
     assert strips.dtype == np.float32

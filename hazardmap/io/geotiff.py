@@ -161,7 +161,11 @@ def _encode(values: npt.NDArray[Any], categorical: bool) -> npt.NDArray[Any]:
     """A block as written: uint8 classes, or float32 with nodata for non-finite values."""
     if categorical:
         return values.astype(np.uint8)
-    return np.where(np.isfinite(values), values, FLOAT_NODATA).astype(np.float32)
+    out = values.astype(np.float32)  # a copy, then nodata where not finite (no second copy)
+    bad = np.isfinite(values)
+    np.logical_not(bad, out=bad)
+    np.copyto(out, np.float32(FLOAT_NODATA), where=bad)
+    return out
 
 
 def _band_metadata(

@@ -190,8 +190,14 @@ def _stored(
     as xarray's CF encoding (netCDF4's masking) stores it; classes as int16 (255 stays the
     fill value); booleans as int8."""
     if not categorical and block.dtype.kind == "f":
-        keep = np.isfinite(block) if finite else ~np.isnan(block)
-        return np.where(keep, block, np.float32(FLOAT_NODATA)).astype(dtype)
+        out = block.astype(dtype)  # a copy; then the fill value where not kept (one pass)
+        if finite:
+            bad = np.isfinite(block)
+            np.logical_not(bad, out=bad)
+        else:
+            bad = np.isnan(block)
+        np.copyto(out, np.float32(FLOAT_NODATA), where=bad)
+        return out
     return block.astype(dtype, copy=False)
 
 
