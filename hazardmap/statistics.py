@@ -30,8 +30,53 @@ ELEVATION_BAND_M = 100.0
 def aspect_octant(aspect_deg: npt.NDArray[np.floating[Any]]) -> npt.NDArray[np.int8]:
     """Octant index 0..7 (N, NE, … NW) of an aspect (degrees); -1 where flat or nodata."""
     with np.errstate(invalid="ignore"):
-        idx = np.floor(((np.asarray(aspect_deg) + 22.5) % 360.0) / 45.0)
+        shifted = np.asarray(aspect_deg) + 22.5
+        idx = np.floor(_wrap_360(shifted) / 45.0)
     return np.where(np.isfinite(idx), idx, -1).astype(np.int8)
+
+
+def _wrap_360(x: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    """``x % 360.0``; for floats in [0, 720) (aspects + 22.5) as ``x − 360·(x ≥ 360)``, the
+    same bits (``x − 0`` is ``x``, ``x − 360`` is exact there) at a fifth of the cost."""
+    if x.dtype.kind != "f" or not x.size or not (np.min(x) >= 0 and np.max(x) < 720):
+        wrapped: npt.NDArray[Any] = x % 360.0
+        return wrapped
+    shift: npt.NDArray[Any] = np.multiply(x >= 360.0, x.dtype.type(360.0))
+    np.subtract(x, shift, out=shift)
+    return shift
+
+
+def bin_sums(idx: npt.NDArray[np.integer[Any]], weights: Any, minlength: int = 0) -> Any:
+    """``np.bincount(idx, weights, minlength)`` (float64, summed in order from 0.0).
+
+    ``weights`` may be a number w: every weight is w. With equal weights w = p·2^e (p odd)
+    and p × len(idx) < 2⁵³ every partial sum is exact, so the sums are the counts × w, bit
+    for bit, without a weighted pass (projected grids)."""
+    if np.ndim(weights) == 0:
+        w = float(weights)
+        if _exact_multiples(w, idx.size):
+            return np.bincount(idx, minlength=minlength) * w
+        return np.bincount(idx, weights=np.full(idx.size, w), minlength=minlength)
+    flat = np.asarray(weights).ravel()
+    if idx.size and _exact_multiples(float(flat[0]), idx.size) and bool(np.all(flat == flat[0])):
+        return np.bincount(idx, minlength=minlength) * float(flat[0])
+    return np.bincount(idx, weights=flat, minlength=minlength)
+
+
+def _uniform(area: npt.NDArray[np.float64]) -> float | None:
+    """The one value of ``area`` if every cell has it, else None."""
+    flat = area.ravel()
+    return float(flat[0]) if flat.size and bool(np.all(flat == flat[0])) else None
+
+
+def _exact_multiples(w: float, n: int) -> bool:
+    """Whether k·w is a float64 for every k ≤ n (w = p·2^e with p odd and p·n < 2⁵³)."""
+    if not np.isfinite(w) or w <= 0:
+        return False
+    p, _ = w.as_integer_ratio()
+    while p % 2 == 0:
+        p //= 2
+    return p * n < 2**53
 
 
 def class_sums(
@@ -40,6 +85,12 @@ def class_sums(
     """Partial sums of one block: cells and area (m²) per hazard class."""
     out: dict[str, dict[str, float]] = {"cells": {}, "area": {}}
     flat_hz = hz.ravel()
+    w = _uniform(area)
+    if w is not None and _exact_multiples(w, flat_hz.size):  # counts × w: the same sums
+        for k, m in FLAG_MEANINGS.items():
+            n = np.count_nonzero(flat_hz == k)
+            out["cells"][m], out["area"][m] = float(n), float(n * w)
+        return out
     cells = np.bincount(flat_hz, minlength=256)
     areas = np.bincount(flat_hz, weights=area.ravel(), minlength=256)
     for k, m in FLAG_MEANINGS.items():
@@ -58,15 +109,17 @@ def trigger_sums(
     (``trig``: the triggerable cells, hazard class 3 = triggerable flag 1)."""
     out: dict[str, dict[str, float]] = {"aspect": {}, "band": {}}
     trig = trig.ravel()
-    t_area = area.ravel()[trig]
+    w = _uniform(area)
+    t_area: Any = w if w is not None else area.ravel()[trig]
     octant = aspect_octant(aspect.ravel()[trig])  # elementwise: select first (issue 13)
-    by_octant = np.bincount(octant[octant >= 0], weights=t_area[octant >= 0], minlength=8)
+    has = octant >= 0
+    by_octant = bin_sums(octant[has], t_area if w is not None else t_area[has], minlength=8)
     out["aspect"] = {o: float(by_octant[i]) for i, o in enumerate(OCTANTS)}
     t_elev = elev.ravel()[trig]
     ok = np.isfinite(t_elev)
     band = np.floor(t_elev[ok] / ELEVATION_BAND_M).astype(np.int64)
     if band.size:
-        sums = np.bincount(band - band.min(), weights=t_area[ok])
+        sums = bin_sums(band - band.min(), t_area if w is not None else t_area[ok])
         for i in np.flatnonzero(sums):
             lo = int((band.min() + i) * ELEVATION_BAND_M)
             out["band"][f"{lo}-{lo + int(ELEVATION_BAND_M)}"] = float(sums[i])

@@ -94,3 +94,39 @@ def test_write_comparison_csv__rows_read_back(tmp_path: Path) -> None:
     ]
     north = [r for r in rows if r["group"] == "triggerable_area_by_aspect" and r["key"] == "N"]
     assert [float(r["area_m2"]) for r in north] == [0.0, 3 * AREA]
+
+
+def _reference_octant(aspect: np.ndarray) -> np.ndarray:
+    """aspect_octant before issue 13's fast wrap (``%`` on every value)."""
+    with np.errstate(invalid="ignore"):
+        idx = np.floor(((np.asarray(aspect) + 22.5) % 360.0) / 45.0)
+    return np.where(np.isfinite(idx), idx, -1).astype(np.int8)
+
+
+def test_aspect_octant_fast_wrap_gives_the_same_octants() -> None:
+    from hazardmap.statistics import aspect_octant
+
+    rng = np.random.default_rng(3)
+    edges = [0, 22.5, 337.5, 337.49997, 359.99997, 45, 67.5, -0.0, np.nan]
+    a = np.concatenate([rng.uniform(0, 360, 20000), edges]).astype(np.float32)
+    for values in (a, a.astype(np.float64), np.array([-10.0, 400.0, 800.0], np.float32)):
+        np.testing.assert_array_equal(aspect_octant(values), _reference_octant(values))
+    assert set(aspect_octant(a[:20000]).tolist()) == set(range(8))
+
+
+def test_bin_sums_equal_weights_are_the_weighted_bincount_bit_for_bit() -> None:
+    from hazardmap.statistics import _exact_multiples, bin_sums
+
+    rng = np.random.default_rng(4)
+    idx = rng.integers(0, 8, 300_000)
+    for w in (25.0, 0.5, 30.0, 24.99999, 1 / 3):  # exact multiples or not: both paths
+        weights = np.full(idx.size, w)
+        np.testing.assert_array_equal(
+            bin_sums(idx, weights, 8), np.bincount(idx, weights=weights, minlength=8)
+        )
+    assert _exact_multiples(25.0, idx.size) and not _exact_multiples(1 / 3, idx.size)
+    assert not _exact_multiples(2.0**40 + 1, 2**20)  # p·n over 2^53: the weighted pass
+    weights = rng.uniform(20, 30, idx.size)
+    np.testing.assert_array_equal(
+        bin_sums(idx, weights, 8), np.bincount(idx, weights=weights, minlength=8)
+    )
