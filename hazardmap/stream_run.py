@@ -246,9 +246,12 @@ class _Writers:
         if "geotiff" in formats:
             self._open_tifs(ds, stage, tags)
         self.pool = ThreadPoolExecutor(1, thread_name_prefix="strip-writer")
-        self.cog_pool = ThreadPoolExecutor(1, thread_name_prefix="cog-copy")
+        self.cog_pool = ThreadPoolExecutor(2, thread_name_prefix="cog-copy")
+        self.side_pool = ThreadPoolExecutor(1, thread_name_prefix="strip-side")
         self.pending: Future[None] | None = None
         self.side_jobs: list[Future[None]] = []
+        self.buffers: dict[tuple[str, int], Arr] = {}
+        self.submitted = 0
 
     def _open_tifs(self, ds: xr.Dataset, stage: Path, tags: dict[str, str]) -> None:
         (stage / "terrain").mkdir(exist_ok=True)
@@ -270,6 +273,7 @@ class _Writers:
         the next strip; ``after`` (sums of the strip) runs in the worker too."""
         self.wait()
         self.pending = self.pool.submit(self._write, r0, layers, after)
+        self.submitted += 1
 
     def _write(
         self, r0: int, layers: list[tuple[str, int | None, Arr]], after: Callable[[], None]
@@ -282,9 +286,19 @@ class _Writers:
                 tif.write(values, r0)
         after()
 
+    def buffer(self, name: str, rows: int, cols: int, dtype: type[np.generic]) -> Arr:
+        """A strip's work array, reused every other strip: the strip in the worker has the
+        other one, the one before it is written (fresh arrays cost page faults: system
+        time was a quarter of a streamed run's CPU)."""
+        key = (name, self.submitted % 2)
+        buf = self.buffers.get(key)
+        if buf is None or buf.shape[0] < rows or buf.shape[1] != cols or buf.dtype != dtype:
+            buf = self.buffers[key] = np.empty((rows, cols), dtype)
+        return buf[:rows]
+
     def side(self, job: Callable[[], None]) -> None:
-        """Run ``job`` in the COG-copy thread (idle in the first pass), in order."""
-        self.side_jobs.append(self.cog_pool.submit(job))
+        """Run ``job`` in a second worker thread, jobs in order (the hillshade strips)."""
+        self.side_jobs.append(self.side_pool.submit(job))
 
     def wait(self) -> None:
         if self.pending is not None:
@@ -292,7 +306,7 @@ class _Writers:
             self.pending = None
 
     def finish(self, names: tuple[str, ...]) -> list[Future[None]]:
-        """COG copies of the layers ``names`` (all scenarios), in the COG-copy thread."""
+        """COG copies of the layers ``names`` (all scenarios), two at a time."""
         self.wait()
         for job in self.side_jobs:
             job.result()
@@ -304,6 +318,7 @@ class _Writers:
 
     def close(self, coords: Mapping[str, Arr] | None = None) -> None:
         self.wait()
+        self.side_pool.shutdown()
         self.cog_pool.shutdown()
         for t in self.tifs.values():
             t.abort()
@@ -321,12 +336,12 @@ class _Grid:
     valid_cells: int = 0
 
 
-def _terrain_strip(g: _Grid, r0: int, r1: int) -> list[tuple[str, int | None, Arr]]:
+def _terrain_strip(g: _Grid, w: _Writers, r0: int, r1: int) -> list[tuple[str, int | None, Arr]]:
     """Elevation, slope, aspect (and hillshade) of rows r0..r1−1, with a one-row halo."""
     ny, nx = g.z.shape
     a, b = max(0, r0 - 1), min(ny, r1 + 1)
     halo = kfused.Halo(top=r0 > 0, bottom=r1 < ny)
-    slope, aspect = (np.empty((r1 - r0, nx), np.float32) for _ in range(2))
+    slope, aspect = (w.buffer(n, r1 - r0, nx, np.float32) for n in ("slope", "aspect"))
     dx, dy = g.sizes.dx_m[a:b], g.sizes.dy_m[a:b]
     kfused.terrain_into(g.z[a:b], dx, dy, slope, aspect, halo)
     layers: list[tuple[str, int | None, Arr]] = [
@@ -353,14 +368,14 @@ def _first_pass(g: _Grid, scens: list[_Scenario], w: _Writers) -> None:
     nx = g.z.shape[1]
     for r0, r1 in strips(g.z.shape[0]):
         rows = slice(r0, r1)
-        layers = _terrain_strip(g, r0, r1)
+        layers = _terrain_strip(g, w, r0, r1)
         shade = w.tifs.get(("hillshade", None))
         if shade is not None:  # beside the strip writer, in the thread the COG copies use later
             w.side(partial(_hillshade_strip, g, shade, r0, r1))
         aspect = layers[2][2]
         per_scenario = []
         for s in scens:
-            floats = [np.empty((r1 - r0, nx), np.float32) for _ in range(4)]
+            floats = [w.buffer(f"{s.index}:{n}", r1 - r0, nx, np.float32) for n in FIRST_PASS[:4]]
             out = _flags_view(s.flags, rows, floats)
             depth = s.depth if isinstance(s.depth, float) else s.depth[rows]
             kfused.scenario_into(layers[1][2], depth, s.params, out)
@@ -379,16 +394,22 @@ def _first_pass(g: _Grid, scens: list[_Scenario], w: _Writers) -> None:
 
 
 def _second_pass(
-    g: _Grid, s: _Scenario, w: _Writers, connectivity: int, previous: kfused.Components | None
+    g: _Grid,
+    s: _Scenario,
+    w: _Writers,
+    connectivity: int,
+    previous: kfused.Components | None,
+    last: bool,
 ) -> kfused.Components:
-    """One scenario's components of W, then its remote-trigger flags and classes by strip."""
+    """One scenario's components of W, then its remote-trigger flags and classes by strip
+    (``last``: no later scenario may reuse the components, W is not copied for them)."""
     comp, hit = kfused.label_components(
-        _flags_view(s.flags, slice(None), []), connectivity, previous
+        _flags_view(s.flags, slice(None), []), connectivity, previous, copy_domain=not last
     )
     nx = g.z.shape[1]
     for r0, r1 in strips(g.z.shape[0]):
         rows = slice(r0, r1)
-        remote, hazard = (np.empty((r1 - r0, nx), np.uint8) for _ in range(2))
+        remote, hazard = (w.buffer(n, r1 - r0, nx, np.uint8) for n in ("remote", "hazard"))
         kfused.classes_into(
             _flags_view(s.flags, rows, []), (comp.labels[rows], hit), remote, hazard
         )
@@ -419,9 +440,13 @@ def _stream(
             "depth_mean_m": np.array([m for m, _ in stats]),
             "depth_max_m": np.array([mx for _, mx in stats]),
         }
+        w.buffers.clear()  # the first pass's strips (issue 13: the peak RSS)
         previous = None
-        for s in scens:
-            previous = _second_pass(g, s, w, wf.connectivity.connectivity, previous)
+        for k, s in enumerate(scens):
+            last = k == len(scens) - 1
+            previous = _second_pass(g, s, w, wf.connectivity.connectivity, previous, last)
+            s.flags = _flags_view(s.flags, slice(0, 0), [])  # W, F, T no longer needed
+        del previous
         copies += w.finish(("remote_trigger", "hazard_class"))
         for future in copies:
             future.result()

@@ -37,12 +37,14 @@ class BandStats:
         valid = np.isfinite(block)
         if self.nodata is not None and not np.isnan(self.nodata):
             valid &= block != self.nodata
-        values = block[valid]
+        # every cell valid (most strips): the cells in the same order without a copy, so
+        # the same sums bit for bit (issue 13)
+        values = block.ravel() if valid.all() else block[valid]
         n = int(values.size)
         if n == 0:
             return
         mean = float(values.mean(dtype=np.float64))
-        dev = values.astype(np.float64) - mean
+        dev = np.subtract(values, mean, dtype=np.float64)
         m2 = float(np.dot(dev, dev))
         total = self.count + n
         delta = mean - self.mean

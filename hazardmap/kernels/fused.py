@@ -9,11 +9,10 @@ float32 180/π; glibc's ``hypotf`` is a float64 sqrt; ``where`` is exact arithme
 full-grid temporaries, no ``astype`` copies; strips run in a thread pool (numpy releases the
 GIL). The terrain is computed once; each scenario reruns :func:`scenario_into`, the labels
 of W (:func:`label_components`, scipy) and :func:`classes_into`. Only NaN's sign bit may
-differ from the reference (NaN is nodata either way). numpy, not numba: numpy's float32
-``arctan``/``sin``/``cos``/``arctan2`` are AVX-512 loops (~0.5 ns a value here), numba calls
-scalar libm (``atanf`` ~13 ns) with other last bits. A block may carry a one-cell halo on
-any side (:class:`Halo`); a side without one is the grid's edge, extrapolated as
-``gdaldem -compute_edges`` (``terrain.horn_gradient_padded``).
+differ (NaN is nodata either way). numpy, not numba: numpy's float32 trigonometry runs
+AVX-512 loops (~0.5 ns a value), numba scalar libm (~13 ns, other last bits). A block may
+carry a one-cell halo on any side (:class:`Halo`); a side without one is the grid's edge,
+extrapolated as ``gdaldem -compute_edges`` (``terrain.horn_gradient_padded``).
 """
 
 from __future__ import annotations
@@ -474,16 +473,19 @@ class Components:
 
 
 def label_components(
-    s: ScenarioArrays, connectivity: int = 8, previous: Components | None = None
+    s: ScenarioArrays,
+    connectivity: int = 8,
+    previous: Components | None = None,
+    *,
+    copy_domain: bool = True,
 ) -> tuple[Components, Bool]:
     """Components of W (``scipy.ndimage.label``) and which of them hold a T cell.
 
     As ``kernels.connectivity.components_with_trigger``, as ``(components, hit)`` for
     :func:`classes_into` to look up strip by strip (no full-grid int64 copy of the labels).
-    ``previous`` (another scenario's components) is reused when its W is this W: uniform
-    depths above the minimum all give W = the valid cells, and labelling is most of a
-    scenario's cost.
-    """
+    ``previous`` (another scenario's) is reused when its W is this W (uniform depths above
+    the minimum all give W = the valid cells; labelling is most of a scenario's cost).
+    ``copy_domain=False``: they keep ``s.domain``, not a copy (1 B/cell)."""
     from scipy import ndimage  # lazy: scipy costs ~0.2 s to import
 
     from hazardmap.kernels.connectivity import structure
@@ -494,5 +496,5 @@ def label_components(
     labels = np.empty(s.domain.shape, np.int32)
     st = structure(8 if connectivity == 8 else 4)
     n = int(ndimage.label(s.domain, structure=st, output=labels))
-    comp = Components(s.domain.copy(), connectivity, labels, n)
+    comp = Components(s.domain.copy() if copy_domain else s.domain, connectivity, labels, n)
     return comp, comp.hits(s)
