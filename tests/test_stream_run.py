@@ -139,15 +139,17 @@ def _assert_same_tif(a: Path, b: Path) -> None:
         assert x.profile == y.profile, a.name
         assert x.tags() == y.tags() and x.tags(1) == y.tags(1), a.name
         assert x.descriptions == y.descriptions and x.units == y.units
-        assert x.overviews(1) == y.overviews(1)
+        assert x.overviews(1) == y.overviews(1) and len(x.overviews(1)) >= 2
         np.testing.assert_array_equal(x.read(1), y.read(1), err_msg=str(a))
-        level = len(x.overviews(1))
-        assert level > 0
-        np.testing.assert_array_equal(
-            x.read(1, out_shape=(1, 90, 50)), y.read(1, out_shape=(1, 90, 50))
-        )
         if x.dtypes[0] == "uint8":
             assert x.colormap(1) == y.colormap(1)
+        levels = len(x.overviews(1))
+    for level in range(levels):  # every overview, cell for cell
+        with (
+            rasterio.open(a, overview_level=level) as x,
+            rasterio.open(b, overview_level=level) as y,
+        ):
+            np.testing.assert_array_equal(x.read(1), y.read(1), err_msg=f"{a} overview {level}")
     assert cog_validate(str(b))[0], b
 
 
