@@ -28,8 +28,10 @@ ratio is not comparable with the target (flagged in the table).
 Children run ``python -m hazardmap.cli`` with this checkout first on ``PYTHONPATH``.
 
 Usage: ``python benchmarks/bench_scale.py [--quick] [--size 8192] [--repeats 3] [--only ROW]
-[--workdir DIR] [--keep] [--results PATH]``. Prints a markdown table and writes
-``results/scale.json`` and ``scale.md`` (``--quick``: ``scale_quick.json``/``.md``).
+[--workdir DIR] [--keep] [--results PATH] [--unstreamed]``; ``--unstreamed`` also runs the
+full job without issue 13's streamed write (details of rows ``full`` and ``rss``). Prints a
+markdown table and writes ``results/scale.json`` and ``scale.md`` (``--quick``:
+``scale_quick.json``/``.md``). Above 4096² cells the ``full`` job is streamed (issue 13).
 """
 
 from __future__ import annotations
@@ -123,6 +125,19 @@ COMPUTE = textwrap.dedent(
             out.append(time.perf_counter() - t0)
             del ds
     print(json.dumps({"one_s": one, "many_s": many}))
+    """
+)
+
+
+#: Issue 13: the ``full`` job without the streamed write (``run_workflow(stream=False)``), for
+#: ``--unstreamed``: the same job holding its whole result in memory (argv: workflow).
+UNSTREAMED = textwrap.dedent(
+    """
+    import sys
+    from pathlib import Path
+    from hazardmap.pipeline import run_workflow
+    from hazardmap.workflow import load_workflow
+    run_workflow(load_workflow(Path(sys.argv[1])), overwrite=True, chunks=0, stream=False)
     """
 )
 
@@ -248,14 +263,18 @@ class Samples:
     many_s: list[float] = field(default_factory=list)
     demo: list[Run] = field(default_factory=list)
     help: list[Run] = field(default_factory=list)
+    unstreamed: list[Run] = field(default_factory=list)  # issue 13, --unstreamed
 
 
 def _wants(only: str | None, *rows: str) -> bool:
     return only is None or only in rows
 
 
-def measure(dem: Path, work: Path, repeats: int, only: str | None) -> Samples:
-    """Run every measurement ``repeats`` times, each next to a gdaldem run."""
+def measure(
+    dem: Path, work: Path, repeats: int, only: str | None, unstreamed: bool = False
+) -> Samples:
+    """Run every measurement ``repeats`` times, each next to a gdaldem run (``unstreamed``:
+    the full job also without the streamed write, next to it)."""
     wf = workflow(work, dem, "full")
     demo = REPO / "workflows" / "demo.toml"
     s = Samples()
@@ -265,6 +284,8 @@ def measure(dem: Path, work: Path, repeats: int, only: str | None) -> Samples:
             s.full.append(
                 run_child([*HAZARDMAP, "run", str(wf), "--overwrite", "--chunk-size", "0"])
             )
+            if unstreamed:
+                s.unstreamed.append(run_child([sys.executable, "-c", UNSTREAMED, str(wf)]))
         if _wants(only, "compute", "scenario"):
             depths = [str(d) for d in (DEPTH_M, *EXTRA_DEPTHS_M)]
             c = run_child([sys.executable, "-c", COMPUTE, str(dem), "1", *depths])
@@ -290,10 +311,14 @@ def time_rows(s: Samples, size: int, quick: bool) -> list[Row]:
     if s.full:
         t = [r.wall_s for r in s.full]
         what = f"hazardmap run in memory, {size}² (NetCDF + standard GeoTIFFs) / gdaldem"
-        rows.append(Row("full", what, median(t), "s", g_med, paired(t, g), {**ref, "run_s": t}))
+        full = {**ref, "run_s": t, **_unstreamed(s, t, cells)}
+        rows.append(Row("full", what, median(t), "s", g_med, paired(t, g), full))
         peak = max(r.maxrss_b for r in s.full)
         what = "peak RSS of the in-memory run per cell"
-        rows.append(Row("rss", what, peak / cells, "B/cell", details={"peak_rss_b": peak}))
+        rss = {"peak_rss_b": peak}
+        if s.unstreamed:
+            rss["unstreamed_peak_rss_b_per_cell"] = max(r.maxrss_b for r in s.unstreamed) / cells
+        rows.append(Row("rss", what, peak / cells, "B/cell", details=rss))
     if s.one_s:
         what, one = "map_hazard + load, no I/O / gdaldem", s.one_s
         rows.append(Row("compute", what, median(one), "s", g_med, paired(one, g), ref))
@@ -323,6 +348,14 @@ def time_rows(s: Samples, size: int, quick: bool) -> list[Row]:
             )
         )
     return rows
+
+
+def _unstreamed(s: Samples, streamed_s: list[float], cells: int) -> dict[str, Any]:
+    """Issue 13: the unstreamed full job's times and the same-run ratio streamed/unstreamed."""
+    if not s.unstreamed:
+        return {}
+    t = [r.wall_s for r in s.unstreamed]
+    return {"unstreamed_s": t, "streamed_over_unstreamed": paired(streamed_s, t)}
 
 
 def netcdf_reference(src: Path, dst: Path) -> None:
@@ -460,6 +493,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", choices=ROWS, default=None, help="run one row")
     ap.add_argument("--keep", action="store_true", help="keep the work directory")
     ap.add_argument("--results", type=Path, default=None)
+    ap.add_argument(
+        "--unstreamed", action="store_true", help="also the full job without the streamed write"
+    )
     args = ap.parse_args(argv)
     size = args.size or (2048 if args.quick else 8192)
     results = args.results or RESULTS / ("scale_quick.json" if args.quick else "scale.json")
@@ -469,7 +505,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         dem = write_dem(work / "dem.tif", size)
         print(f"DEM {size}² written in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
-        samples = measure(dem, work, args.repeats, args.only)
+        samples = measure(dem, work, args.repeats, args.only, args.unstreamed)
         rows = time_rows(samples, size, args.quick)
         if samples.full and args.only in (None, "nc_bytes", "tif_bytes"):
             rows += bytes_rows(work / "out_full", work)
