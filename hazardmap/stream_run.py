@@ -14,11 +14,14 @@ of :data:`STREAM_ROWS` rows:
 2. per scenario: the components of W, then remote-trigger flags and classes by strip
    (``classes_into``), written the same way, the class areas summed.
 
-Same values as the in-memory run (the same fused kernels on the same cells; the statistics
-summed over the same strips in the same order); the NetCDF structure is the chunked run's
-(``map_hazard`` on a lazy DEM, never computed) with the in-memory run's ``depth_mean_m`` and
-``depth_max_m``. Used by :func:`hazardmap.pipeline.run_workflow` for large in-memory runs of
-the standard layers written as NetCDF and/or GeoTIFF (:func:`streamable`).
+Same files as the in-memory run (tests/test_stream_run.py): the same fused kernels on the
+same cells, the statistics summed over the same strips in the same order, the structure of
+``map_hazard`` on a 4 × 4 stand-in (:func:`template`). Two differences: summary.json's
+``depth_mean_m`` is the float64 strip mean of the NetCDF coordinate (in memory: a float32
+``mean``, last digits), and a run without one valid depth cell keeps NaN ``depth_mean_m`` /
+``depth_max_m`` coordinates (in memory: none). Used by :func:`hazardmap.pipeline.run_workflow`
+for large in-memory runs of the standard layers as NetCDF and/or GeoTIFF (:func:`streamable`);
+what needs whole layers (PNG maps, zones, AvaFrame, change layers) runs in memory as before.
 """
 
 from __future__ import annotations
