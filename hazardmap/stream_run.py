@@ -320,14 +320,17 @@ class _Writers:
         return [self.cog_pool.submit(t.finish) for t in done]
 
     def close(self, coords: Mapping[str, Arr] | None = None) -> None:
-        self.wait()
-        self.side_pool.shutdown()
-        self.cog_pool.shutdown()
-        for t in self.tifs.values():
-            t.abort()
-        self.pool.shutdown()
-        if self.nc is not None:
-            self.nc.close(coords)
+        """Wait for the writers, remove unfinished temporaries, close the NetCDF (setting
+        ``coords``); also after a failure (a writer's error is raised after the clean-up)."""
+        try:
+            self.wait()
+        finally:
+            for pool in (self.side_pool, self.cog_pool, self.pool):
+                pool.shutdown()
+            for t in self.tifs.values():
+                t.abort()
+            if self.nc is not None:
+                self.nc.close(coords)
 
 
 @dataclass

@@ -202,3 +202,22 @@ def test_streamable_refuses_what_needs_whole_arrays(tmp_path: Path) -> None:
     assert not stream_run.streamable(wf)  # PNG maps need whole layers
     (tmp_path / "wf.toml").write_text(text.replace('"png"', '"geotiff"'))
     assert stream_run.streamable(load_workflow(tmp_path / "wf.toml"))
+
+
+def test_a_failing_strip_write_leaves_no_output(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from hazardmap.io import strips
+
+    real = strips.NetcdfRows.write
+
+    def failing(self: strips.NetcdfRows, name: str, values: Any, r0: int, index: Any) -> None:
+        if r0 >= 1024:
+            raise OSError("disk full (test)")
+        real(self, name, values, r0, index)
+
+    monkeypatch.setattr(strips.NetcdfRows, "write", failing)
+    with pytest.raises(OSError, match="disk full"):
+        _run(tmp_path, "stream", True, '["netcdf", "geotiff"]', "uniform")
+    assert not (tmp_path / "stream").exists()  # atomic: nothing, not half a run
+    assert not list(tmp_path.rglob("*.strips.tif"))
