@@ -181,7 +181,12 @@ class ValueStats:
     @staticmethod
     def of_raw(raw: RawBand, header: BandHeader) -> ValueStats:
         """Statistics of raw (stored) values; lo/hi in metres."""
-        valid = np.asarray(raw.data)[~_mask(raw)]
+        mask = _mask(raw)
+        valid = np.asarray(raw.data)
+        valid = valid.ravel() if not mask.any() else valid[~mask]  # issue 13: no copy
+        fast = ValueStats._of_finite(valid, header)
+        if fast is not None:
+            return fast
         is_float = valid.dtype.kind == "f"
         n_inf = int(np.isinf(valid).sum()) if is_float else 0
         counts = tuple(int(np.count_nonzero(valid == s)) for s in NODATA_SENTINELS)
@@ -195,6 +200,22 @@ class ValueStats:
             return ValueStats(n_inf, counts, n_huge, example, 0, np.inf, -np.inf)
         ends = sorted(header.to_metres(float(v)) for v in (finite.min(), finite.max()))
         return ValueStats(n_inf, counts, n_huge, example, int(finite.size), ends[0], ends[1])
+
+    @staticmethod
+    def _of_finite(valid: npt.NDArray[Any], header: BandHeader) -> ValueStats | None:
+        """:meth:`of_raw` of float values whose minimum and maximum are finite and below
+        :data:`HUGE_VALUE` (then no value is NaN, infinite or huge: the common DEM) from
+        two reductions instead of full-size masks; None otherwise."""
+        if valid.dtype.kind != "f" or valid.size == 0:
+            return None
+        lo, hi = float(valid.min()), float(valid.max())  # NaN if any value is NaN
+        if not (np.isfinite(lo) and np.isfinite(hi)) or max(-lo, hi) >= HUGE_VALUE:
+            return None
+        counts = tuple(
+            int(np.count_nonzero(valid == v)) if lo <= v <= hi else 0 for v in NODATA_SENTINELS
+        )
+        ends = sorted(header.to_metres(v) for v in (lo, hi))
+        return ValueStats(0, counts, 0, np.nan, int(valid.size), ends[0], ends[1])
 
     @staticmethod
     def of_values(values: npt.NDArray[np.floating[Any]]) -> ValueStats:
