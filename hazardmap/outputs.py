@@ -39,6 +39,7 @@ from hazardmap.fields.season import season_geotiff_layers
 from hazardmap.io import geotiff
 from hazardmap.io import netcdf as nc_writer
 from hazardmap.io.avaframe import write_avaframe_all
+from hazardmap.io.jsonfile import write_json
 from hazardmap.io.netcdf import open_result
 from hazardmap.io.netcdf_bands import write_band_views
 from hazardmap.io.staging import staged_directory
@@ -211,6 +212,7 @@ def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str,
         with step("wrote the QGIS project"):
             write_run_project(ds, stage)
     write_tables(summary, stage, ds.sizes.get("scenario", 0))
+    write_json(summary, stage / "summary.json")
 
 
 def _timed_format(

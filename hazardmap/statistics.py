@@ -18,7 +18,6 @@ import xarray as xr
 
 from hazardmap.fields.grid import CellSizes, cell_sizes, grid_crs
 from hazardmap.fields.layers import layer
-from hazardmap.io.jsonfile import write_json
 from hazardmap.kernels.classification import CHANGE_MEANINGS, FLAG_MEANINGS, HazardClass
 from hazardmap.version import __version__
 from hazardmap.workflow import Workflow, resolved_workflow, scenario_parameters
@@ -379,7 +378,7 @@ def summary_dict(
 
 
 def write_tables(summary: dict[str, Any], stage: Path, n_scenarios: int) -> None:
-    """comparison.csv (with ≥ 2 scenarios) and summary.json, the last files of a run."""
+    """comparison.csv of a run's ``summary`` (with ≥ 2 scenarios)."""
     if n_scenarios >= 2:
         write_comparison_csv(summary["scenarios"], stage / "comparison.csv")
         exposure = {
@@ -389,4 +388,3 @@ def write_tables(summary: dict[str, Any], stage: Path, n_scenarios: int) -> None
         }
         valid = {n: s.get("valid_area_m2") or 0.0 for n, s in summary["scenarios"].items()}
         write_exposure_rows(exposure, valid, stage / "comparison.csv")  # issue 16
-    write_json(summary, stage / "summary.json")

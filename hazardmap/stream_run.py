@@ -7,10 +7,8 @@ collapse domain W, the flat zones F and the triggerable flag T (3 B/cell) for sc
 of :data:`STREAM_ROWS` rows:
 
 1. terrain (``kernels.fused.terrain_into`` with a one-row halo), every scenario's depth,
-   thickness, τ, τ/τ* and flags (``scenario_into``), the hillshade: written to ``hazard.nc``
-   (:class:`~hazardmap.io.strips.NetcdfRows`) and the GeoTIFFs
-   (:class:`~hazardmap.io.strips.GeotiffRows`) in a worker thread while the next strip is
-   computed; the triggerable statistics by aspect and elevation summed as they pass;
+   thickness, τ, τ/τ* and flags (``scenario_into``), the hillshade: written (``io.strips``)
+   in a worker thread while the next strip is computed; triggerable areas summed as they pass;
 2. per scenario: the components of W, then remote-trigger flags and classes by strip
    (``classes_into``), written the same way, the class areas summed.
 
@@ -44,6 +42,7 @@ from hazardmap.fields.grid import CellSizes, cell_sizes
 from hazardmap.fields.layers import STANDARD_LAYERS, geotiff_standard
 from hazardmap.io import geotiff
 from hazardmap.io import netcdf as nc_writer
+from hazardmap.io.jsonfile import write_json
 from hazardmap.io.strips import GeotiffRows, NetcdfRows
 from hazardmap.kernels import fused as kfused
 from hazardmap.kernels.fused_shade import hillshade_into
@@ -492,6 +491,7 @@ def stream_workflow(
             with step("wrote the QGIS project"):
                 write_run_project(ds, stage)
         write_tables(summary, stage, len(scens))
+        write_json(summary, stage / "summary.json")
         if wf.output.per_tile and wf.dem.tiles and "geotiff" in formats:
             geotiff.cut_run_to_tiles(stage, list(wf.dem.tiles))
         if run_log is not None:
