@@ -45,6 +45,7 @@ from hazardmap.io.atomic import atomic_file
 from hazardmap.io.band_stats import BandStats, band_statistics
 from hazardmap.io.styles import class_colours, class_meanings, is_categorical, write_qml
 from hazardmap.io.tiles import tile_names, tile_windows
+from hazardmap.version import __version__
 
 log = logging.getLogger(__name__)
 
@@ -160,7 +161,11 @@ def _encode(values: npt.NDArray[Any], categorical: bool) -> npt.NDArray[Any]:
     """A block as written: uint8 classes, or float32 with nodata for non-finite values."""
     if categorical:
         return values.astype(np.uint8)
-    return np.where(np.isfinite(values), values, FLOAT_NODATA).astype(np.float32)
+    out = values.astype(np.float32)  # a copy, then nodata where not finite (no second copy)
+    bad = np.isfinite(values)
+    np.logical_not(bad, out=bad)
+    np.copyto(out, np.float32(FLOAT_NODATA), where=bad)
+    return out
 
 
 def _band_metadata(
@@ -285,7 +290,22 @@ def geotiff_layers(ds: xr.Dataset, names: Iterable[str]) -> list[str]:
     return [n for n in names if n in ds.data_vars]
 
 
+def run_tags(ds: xr.Dataset) -> dict[str, str]:
+    """Dataset tags of every GeoTIFF of a run: the version, the data attribution."""
+    tags = {"hazardmap_version": __version__}
+    if ds.attrs.get("data_attribution"):
+        tags["data_attribution"] = str(ds.attrs["data_attribution"])
+    return tags
+
+
 # --------------------------------------------------------------------------- per-tile cuts
+
+
+def cut_run_to_tiles(stage: Path, tiles: list[Path]) -> None:
+    """Cut every GeoTIFF of a run back to the input tiles: ``tiles/<dir>/<layer>/<tile>.tif``."""
+    for tif in sorted(p for p in stage.rglob("*.tif") if "tiles" not in p.relative_to(stage).parts):
+        rel = tif.relative_to(stage).with_suffix("")
+        cut_to_tiles(tif, tiles, stage / "tiles" / rel)
 
 
 def cut_to_tiles(
