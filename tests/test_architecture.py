@@ -35,6 +35,7 @@ FLOORS: dict[str, int] = {
     "hazardmap.outputs": 7,
     "hazardmap.results": 7,
     "hazardmap.stream_run": 7,  # issue 13: the streamed in-memory run (imports mapping, outputs)
+    "hazardmap.run_memory": 7,  # issue 13, session 4: memory estimate, in memory or chunked
     "hazardmap.series_run": 7,  # issue 17: a time series as a scenario set (imports mapping)
     "hazardmap.pipeline": 8,
     "hazardmap.cli": 9,

@@ -1,0 +1,55 @@
+"""Issue 13, session 4: the memory estimate knows the streamed in-memory run
+(hazardmap.run_memory): a streamable run above AUTO_CHUNK_CELLS stays in memory while it
+fits the budget, others still go chunked."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from hazardmap.run_memory import (
+    AUTO_CHUNK_CELLS,
+    BYTES_STREAMED_BASE,
+    BYTES_STREAMED_PER_SCENARIO,
+    choose_chunks,
+    estimate_run_memory,
+)
+from hazardmap.stream_run import streamable
+from hazardmap.workflow import load_workflow
+
+WF = """
+[dem]
+path = "dem.tif"
+
+[[scenario]]
+name = "a"
+depth_m = 0.4
+
+[[scenario]]
+name = "b"
+depth_m = 0.6
+
+[compare]
+pairs = []
+
+[output]
+dir = "out"
+formats = ["netcdf", "geotiff"]
+"""
+
+
+def test_streamed_run_stays_in_memory_above_the_auto_chunk_size(
+    write_workflow: Callable[..., Path],
+) -> None:
+    wf = load_workflow(write_workflow(WF, "wf.toml"))
+    assert streamable(wf)
+    shape = (8192, 8192)
+    assert shape[0] * shape[1] > AUTO_CHUNK_CELLS
+    plain = estimate_run_memory(wf, shape, 5.0)
+    streamed = estimate_run_memory(wf, shape, 5.0, streamed=True)
+    assert streamed.bytes_per_cell == BYTES_STREAMED_BASE + BYTES_STREAMED_PER_SCENARIO
+    assert streamed.bytes_per_cell < plain.bytes_per_cell
+    assert choose_chunks(plain, None, memory_gb=64.0) is not None  # above 64M cells: chunked
+    assert choose_chunks(streamed, None, memory_gb=64.0) is None  # streamed: in memory
+    # the budget still decides: 67M cells x 27 B = 1.7 GiB
+    assert choose_chunks(streamed, None, memory_gb=1.0) is not None
