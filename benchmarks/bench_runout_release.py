@@ -155,6 +155,7 @@ def main(argv: list[str] | None = None) -> None:
           "| reached cells lost | max / p99 abs Δz_δ (m) | median rel Δz_δ "
           "| max / p99 abs Δ angle (°) | exposure cells differing |")  # fmt: skip
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    times: dict[str, float] = {}
     for name, params in cases:
         t, (got, fields) = timed(
             lambda p=params: scenario_runout(z, hazard, sizes, p), args.repeats
@@ -164,12 +165,16 @@ def main(argv: list[str] | None = None) -> None:
             ref = got
             if args.full_cache is not None and name.startswith("full"):
                 np.savez_compressed(args.full_cache, **got)  # type: ignore[arg-type]
-        print(f"| {name} | {routed} | {t:.1f} "
+        times[name] = t
+        print(f"| {name} | {routed} | {t:.2f} "
               f"| {1e3 * t / routed:.2f} | {1e3 * t / n_rel:.3f} | {errors(ref, got)} |",
               flush=True)  # fmt: skip
     if args.gdal_size > 0:
         t = gdaldem_slope(args.gdal_size)
         print(f"gdaldem slope -compute_edges on {args.gdal_size}² float32: {t:.2f} s (median of 3)")
+        for name, t_case in times.items():  # the target: hs40 under gdaldem's time
+            verdict = "met" if t_case < t else "not met"
+            print(f"{name} / gdaldem: {t_case / t:.2f} ({verdict})")
 
 
 if __name__ == "__main__":

@@ -117,7 +117,7 @@ def holmgren_weights(
     if abs(total) > 0.0:
         powsum = 0.0
         for k in range(9):
-            r_t[k] = tb[k] ** exponent
+            r_t[k] = tb[k] ** exponent if tb[k] != 0.0 else 0.0  # pow(0, x ≥ 1) = 0
             powsum += r_t[k]
         for k in range(9):
             r_t[k] = r_t[k] / powsum
