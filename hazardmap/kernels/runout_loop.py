@@ -3,7 +3,9 @@
 :func:`route_all` routes the release cells one after the other, each with
 :func:`~hazardmap.kernels.runout_core.route_release_cell`, folds every path into the output
 stack and applies the release-cell skips of :mod:`hazardmap.kernels.runout_skip` (dominance,
-preview mode). Thread-parallel drivers are in :mod:`hazardmap.kernels.runout_parallel`.
+preview mode). Thread-parallel drivers are in :mod:`hazardmap.kernels.runout_parallel` and
+:mod:`hazardmap.kernels.runout_preview`; they share :func:`loop_state`, :func:`next_routed`
+and :func:`take_path`, so every driver takes the same cells in the same order.
 """
 
 from __future__ import annotations
@@ -30,6 +32,10 @@ from hazardmap.kernels.runout_skip import kth_listed, listed_tree, mark_dominate
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
+Bool = npt.NDArray[np.bool_]
+Skip = tuple[I64, Bool, float]  #: dominance: zone per cell, dominated flag, flux limit
+Listing = tuple[I64, Bool, I64]  #: sorted position per cell, listed flag, Fenwick tree
+State = tuple[F64, Skip, Listing]  #: output stack, dominance, list of release cells
 
 
 @njit(cache=True)
@@ -51,10 +57,63 @@ def cell_grid(rows: I64, cols: I64, values: I64, shape: tuple[int, int]) -> I64:
     return grid
 
 
+@njit(cache=True)
+def visit_tables(cap: int) -> tuple[I64, F64, I64]:
+    """Empty visit tables of one path for ``cap`` visits (``route_release_cell``'s store)."""
+    return np.empty((cap, 5), np.int64), np.empty((cap, N_ENT_F)), np.empty((cap, 2), np.int64)
+
+
+@njit(cache=True)
+def loop_state(
+    rows: I64, cols: I64, zones: I64, shape: tuple[int, int], dominance_flux: float
+) -> State:
+    """The loop's state: an empty output stack, the dominance flags (with each release
+    cell's zone) and the list of release cells (all listed) in the given order."""
+    n = rows.shape[0]
+    dom = (cell_grid(rows, cols, zones, shape), np.zeros(shape, np.bool_), dominance_flux)
+    listing = (cell_grid(rows, cols, np.arange(n), shape), np.ones(n, np.bool_), listed_tree(n))
+    return new_stack(shape[0], shape[1]), dom, listing
+
+
+@njit(cache=True)
+def next_routed(it: int, valid: Bool, cells: tuple[I64, I64], dom: Skip,
+                tree: I64) -> tuple[int, int]:  # fmt: skip
+    """The loop from list index ``it``: (release cell it routes next, next index), or −1.
+
+    Cells that are not valid or dominated are passed over, as com4FlowPy passes over
+    release cells with nodata around them. Without preview mode nothing is ever unlisted,
+    so the k-th listed cell is the k-th cell."""
+    rows, cols = cells
+    while True:
+        i = kth_listed(tree, it)
+        if i < 0:
+            return -1, it
+        it += 1
+        if valid[rows[i], cols[i]] and not dom[1][rows[i], cols[i]]:
+            return i, it
+
+
+@njit(cache=True, nogil=True)
+def take_path(
+    i: int, n: int, cells: tuple[I64, I64, I64], tables: tuple[I64, F64], state: State,
+    preview: bool,
+) -> None:  # fmt: skip
+    """Take release cell ``i``'s routed path (``n`` visits in ``tables``): fold it into the
+    output stack, mark the cells it dominates and, in preview mode, unlist the release
+    cells it reached."""
+    out, dom, (position, listed, tree) = state
+    ent_i, ent_f = tables
+    fold_path(n, cells[2][i], ent_i, ent_f, out)
+    mark_dominated(n, cells[2][i], ent_i, ent_f, dom)
+    if preview:
+        unlist_reached(n, ent_i, ent_f, position, listed, tree)
+    out[cells[0][i], cells[1][i], O_ROUTED] = 1.0
+
+
 @njit(cache=True, nogil=True)
 def route_all(
     dem: F64,
-    valid: npt.NDArray[np.bool_],
+    valid: Bool,
     rows: I64,
     cols: I64,
     zones: I64,
@@ -73,32 +132,21 @@ def route_all(
     preview mode (``unlist_reached``): a release cell reached with z_δ > 0 by an earlier
     path leaves the list. The result depends only on the order of the cells.
     """
-    ny, nx = dem.shape
-    out = new_stack(ny, nx)
-    pending = np.full((ny, nx), -1, dtype=np.int64)
+    state = loop_state(rows, cols, zones, (dem.shape[0], dem.shape[1]), dominance_flux)
+    pending = np.full(dem.shape, -1, dtype=np.int64)
     sp = (dx, dy, neighbour_spacing(dx, dy))
-    ent_i, ent_f = np.empty((1024, 5), np.int64), np.empty((1024, N_ENT_F))
-    links = np.empty((1024, 2), np.int64)
-    n_rel = rows.shape[0]
-    position = cell_grid(rows, cols, np.arange(n_rel), (ny, nx))
-    dom = (cell_grid(rows, cols, zones, (ny, nx)), np.zeros((ny, nx), np.bool_), dominance_flux)
-    listed, tree = np.ones(n_rel, dtype=np.bool_), listed_tree(n_rel)
+    store = (
+        np.empty((1024, 5), np.int64),
+        np.empty((1024, N_ENT_F)),
+        np.empty((1024, 2), np.int64),
+    )
     it = 0
     while True:
-        i = kth_listed(tree, it) if preview else (it if it < n_rel else -1)
+        i, it = next_routed(it, valid, (rows, cols), state[1], state[2][2])
         if i < 0:
-            break
-        it += 1
-        r0, c0 = rows[i], cols[i]
-        if not valid[r0, c0] or dom[1][r0, c0]:
-            continue
-        store = (ent_i, ent_f, links)
+            return state[0]
         ent_i, ent_f, links, n = route_release_cell(
-            r0, c0, dem, valid, sp, par, pending, store, False
+            rows[i], cols[i], dem, valid, sp, par, pending, store, False
         )
-        fold_path(n, zones[i], ent_i, ent_f, out)
-        mark_dominated(n, zones[i], ent_i, ent_f, dom)
-        if preview:
-            unlist_reached(n, ent_i, ent_f, position, listed, tree)
-        out[r0, c0, O_ROUTED] = 1.0
-    return out
+        store = (ent_i, ent_f, links)
+        take_path(i, n, (rows, cols, zones), (ent_i, ent_f), state, preview)

@@ -21,43 +21,22 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from hazardmap.kernels.runout_core import (
-    N_ENT_F,
-    O_ROUTED,
-    fold_path,
-    neighbour_spacing,
-    route_release_cell,
+from hazardmap.kernels.runout_core import neighbour_spacing, route_release_cell
+from hazardmap.kernels.runout_loop import (
+    Listing,
+    Skip,
+    loop_state,
+    next_routed,
+    take_path,
+    visit_tables,
 )
-from hazardmap.kernels.runout_loop import cell_grid, new_stack
-from hazardmap.kernels.runout_skip import (
-    kth_listed,
-    listed_rank,
-    listed_tree,
-    mark_dominated,
-    unlist_reached,
-)
+from hazardmap.kernels.runout_skip import listed_rank
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 Bool = npt.NDArray[np.bool_]
-Skip = tuple[I64, Bool, float]  #: dominance: zone per cell, dominated flag, flux limit
-Listing = tuple[I64, Bool, I64]  #: sorted position per cell, listed flag, Fenwick tree
 Slot = tuple[I64, F64, I64, I64]  #: visit tables (int, float, links) and visit grid
 SLOT_VISITS = 4096  #: first capacity (visits) of a slot; doubled when a path outgrows it
-
-
-@njit(cache=True)
-def next_routed(it: int, valid: Bool, cells: tuple[I64, I64], dom: Skip,
-                tree: I64) -> tuple[int, int]:  # fmt: skip
-    """The serial loop from list index ``it``: (release cell it routes, next index), or −1."""
-    rows, cols = cells
-    while True:
-        i = kth_listed(tree, it)
-        if i < 0:
-            return -1, it
-        it += 1
-        if valid[rows[i], cols[i]] and not dom[1][rows[i], cols[i]]:
-            return i, it
 
 
 @njit(cache=True)
@@ -106,27 +85,9 @@ def route_into(
     return route_release_cell(r0, c0, grid[0], grid[1], sp, par, pend, (ti, tf, tl), True)[3]
 
 
-@njit(cache=True, nogil=True)
-def commit(
-    i: int, n: int, cells: tuple[I64, I64, I64], slot: Slot, state: tuple[F64, Skip, Listing]
-) -> None:
-    """Take release cell ``i``'s path (``n`` visits in ``slot``) as the serial loop does."""
-    out, dom, (position, listed, tree) = state
-    ti, tf = slot[0], slot[1]
-    fold_path(n, cells[2][i], ti, tf, out)
-    mark_dominated(n, cells[2][i], ti, tf, dom)
-    unlist_reached(n, ti, tf, position, listed, tree)
-    out[cells[0][i], cells[1][i], O_ROUTED] = 1.0
-
-
 def new_slot(cap: int, shape: tuple[int, int]) -> Slot:
     """Empty visit tables for ``cap`` visits and a clear visit grid."""
-    return (
-        np.empty((cap, 5), np.int64),
-        np.empty((cap, N_ENT_F)),
-        np.empty((cap, 2), np.int64),
-        np.full(shape, -1, np.int64),
-    )
+    return (*visit_tables(cap), np.full(shape, -1, np.int64))
 
 
 RouteFn = Callable[[int, Slot], int]
@@ -180,11 +141,9 @@ def route_preview(
     """``route_all(..., preview=True)`` with paths routed ahead on ``n_threads`` threads."""
     rows, cols, zones = cells
     shape = (dem.shape[0], dem.shape[1])
-    out = new_stack(*shape)
+    state = loop_state(rows, cols, zones, shape, dominance_flux)
+    out, dom, listing = state
     sp = (spacing[0], spacing[1], neighbour_spacing(spacing[0], spacing[1]))
-    dom = (cell_grid(rows, cols, zones, shape), np.zeros(shape, np.bool_), dominance_flux)
-    n = rows.shape[0]
-    listing = (cell_grid(rows, cols, np.arange(n), shape), np.ones(n, np.bool_), listed_tree(n))
 
     def run(c: int, slot: Slot) -> int:
         return int(route_into(int(rows[c]), int(cols[c]), (dem, valid), sp, par, slot))
@@ -202,6 +161,6 @@ def route_preview(
             spec.reclaim(flight[dead].tolist())
             spec.launch(pool, window[:k])
             slot, visits = spec.take(i)
-            commit(i, visits, cells, slot, (out, dom, listing))
+            take_path(i, visits, cells, (slot[0], slot[1]), state, True)
             spec.give_back(slot)
             it = nxt
