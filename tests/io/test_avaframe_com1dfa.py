@@ -14,6 +14,7 @@ import os
 import subprocess
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -34,24 +35,30 @@ pytestmark = pytest.mark.skipif(
 #: Simulated time (s): enough for the release to start flowing.
 T_END_S = 3
 
+#: The driver run by AvaFrame's Python: com1DFA on an avalanche directory, with the hand-off's
+#: own cfg override and the given GENERAL settings changed in memory only (argv: directory,
+#: JSON settings); prints the settings AvaFrame used, its version and the run's seconds.
 DRIVER = textwrap.dedent(
     """
-    import json, sys
+    import json, sys, time
     from importlib.metadata import version
     from avaframe.in3Utils import cfgUtils
     from avaframe.com1DFA import com1DFA
 
-    ava, t_end = sys.argv[1], sys.argv[2]
+    ava, settings = sys.argv[1], json.loads(sys.argv[2])
     cfg_main = cfgUtils.getGeneralConfig()
     cfg_main["MAIN"]["avalancheDir"] = ava
     cfg_main["MAIN"]["nCPU"] = "1"
     cfg_main["FLAGS"]["showPlot"] = "False"
     cfg_main["FLAGS"]["savePlot"] = "False"
     cfg = cfgUtils.getModuleConfig(com1DFA, ava, toPrint=False)  # reads Inputs/CFGs
-    cfg["GENERAL"]["tEnd"] = t_end
+    for key, value in settings.items():
+        cfg["GENERAL"][key] = str(value)
+    start = time.perf_counter()
     com1DFA.com1DFAMain(cfg_main, cfgInfo=cfg)
-    general = {k: cfg["GENERAL"][k] for k in ("rho", "meshCellSize", "relThFromFile")}
-    print("HAZARDMAP" + json.dumps({"avaframe": version("avaframe"), **general}))
+    info = {k: cfg["GENERAL"][k] for k in ("rho", "meshCellSize", "relThFromFile")}
+    info.update(avaframe=version("avaframe"), seconds=time.perf_counter() - start)
+    print("HAZARDMAP" + json.dumps(info))
     """
 )
 
@@ -62,21 +69,24 @@ def _hand_off(cell_m: float) -> xr.Dataset:
     return map_hazard(dem, {"hs60": 0.60, "hs0": 0.0})
 
 
-def _run_com1dfa(ava: Path, tmp_path: Path) -> dict[str, str]:
+def run_com1dfa(
+    ava: Path, tmp_path: Path, settings: dict[str, Any], timeout_s: float = 300
+) -> dict[str, Any]:
+    """Run com1DFA (AvaFrame's Python) on ``ava`` with ``settings``; what it used."""
     driver = tmp_path / "driver.py"
     driver.write_text(DRIVER, encoding="utf-8")
     proc = subprocess.run(
-        [PYTHON, str(driver), str(ava), str(T_END_S)],
+        [PYTHON, str(driver), str(ava), json.dumps(settings)],
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=timeout_s,
         cwd=tmp_path,
         check=False,
     )
     tail = (proc.stdout + proc.stderr)[-3000:]
     assert proc.returncode == 0, f"com1DFA failed:\n{tail}"
     line = next(x for x in proc.stdout.splitlines() if x.startswith("HAZARDMAP"))
-    info: dict[str, str] = json.loads(line.removeprefix("HAZARDMAP"))
+    info: dict[str, Any] = json.loads(line.removeprefix("HAZARDMAP"))
     return info
 
 
@@ -99,7 +109,7 @@ def test_com1dfa_runs_the_hand_off(cell_m: float, release: str, tmp_path: Path) 
     status = avaframe.write_avaframe_all(ds, tmp_path / "avaframe", opts)
     assert status["hs0"].startswith("skipped")  # no empty release file for AvaFrame
     ava = tmp_path / "avaframe" / "hs60"
-    info = _run_com1dfa(ava, tmp_path)
+    info = run_com1dfa(ava, tmp_path, {"tEnd": T_END_S})
     assert info["avaframe"].startswith("2.") and info["rho"] == "300"
     assert float(info["meshCellSize"]) == 5.0
     with rasterio.open(ava / "Inputs" / "dem.asc") as src:

@@ -23,13 +23,10 @@ AvaFrame does not remesh): the second case, hs40 in ~20 s.
 from __future__ import annotations
 
 import hashlib
-import json
-import os
-import subprocess
-import textwrap
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyogrio.raw
@@ -37,11 +34,11 @@ import pytest
 import rasterio
 import rasterio.features
 import shapely
+from test_avaframe_com1dfa import PYTHON, run_com1dfa
 
 from hazardmap.pipeline import run_workflow
 from hazardmap.workflow import load_workflow
 
-PYTHON = os.environ.get("HAZARDMAP_AVAFRAME_PYTHON", "")
 pytestmark = pytest.mark.skipif(
     not PYTHON or not Path(PYTHON).exists(),
     reason="HAZARDMAP_AVAFRAME_PYTHON (a Python with AvaFrame's com1DFA) is unset or missing",
@@ -51,30 +48,6 @@ DEMO = Path(__file__).resolve().parents[2] / "workflows" / "demo.toml"
 #: AvaFrame run settings (in memory; the hand-off's files are not touched): 2 s of flow and
 #: a mass per particle (kg) giving about one particle per release cell.
 T_END_S = 2
-
-DRIVER = textwrap.dedent(
-    """
-    import json, sys, time
-    from importlib.metadata import version
-    from avaframe.in3Utils import cfgUtils
-    from avaframe.com1DFA import com1DFA
-
-    ava, settings = sys.argv[1], json.loads(sys.argv[2])
-    cfg_main = cfgUtils.getGeneralConfig()
-    cfg_main["MAIN"]["avalancheDir"] = ava
-    cfg_main["MAIN"]["nCPU"] = "1"
-    cfg_main["FLAGS"]["showPlot"] = "False"
-    cfg_main["FLAGS"]["savePlot"] = "False"
-    cfg = cfgUtils.getModuleConfig(com1DFA, ava, toPrint=False)  # reads Inputs/CFGs
-    for key, value in settings.items():
-        cfg["GENERAL"][key] = str(value)
-    start = time.perf_counter()
-    com1DFA.com1DFAMain(cfg_main, cfgInfo=cfg)
-    info = {k: cfg["GENERAL"][k] for k in ("rho", "meshCellSize", "relThFromFile")}
-    info.update(avaframe=version("avaframe"), seconds=time.perf_counter() - start)
-    print("HAZARDMAP" + json.dumps(info))
-    """
-)
 
 
 def _demo_hand_off(out: Path, scenario: str, mesh_m: float | None) -> Path:
@@ -90,26 +63,13 @@ def _demo_hand_off(out: Path, scenario: str, mesh_m: float | None) -> Path:
     return run_workflow(wf, out=out).out_dir / "avaframe" / scenario
 
 
-def _com1dfa(ava: Path, tmp_path: Path, mass_per_part_kg: float) -> dict[str, object]:
-    driver = tmp_path / "driver.py"
-    driver.write_text(DRIVER, encoding="utf-8")
+def _com1dfa(ava: Path, tmp_path: Path, mass_per_part_kg: float) -> dict[str, Any]:
     settings = {
         "tEnd": T_END_S,
         "massPerParticleDeterminationMethod": "MPPDIR",
         "massPerPart": mass_per_part_kg,
     }
-    proc = subprocess.run(
-        [PYTHON, str(driver), str(ava), json.dumps(settings)],
-        capture_output=True,
-        text=True,
-        timeout=900,
-        cwd=tmp_path,
-        check=False,
-    )
-    assert proc.returncode == 0, f"com1DFA failed:\n{(proc.stdout + proc.stderr)[-3000:]}"
-    line = next(x for x in proc.stdout.splitlines() if x.startswith("HAZARDMAP"))
-    info: dict[str, object] = json.loads(line.removeprefix("HAZARDMAP"))
-    return info
+    return run_com1dfa(ava, tmp_path, settings, timeout_s=900)
 
 
 def _digests(folder: Path) -> dict[str, str]:
