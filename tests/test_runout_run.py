@@ -7,7 +7,6 @@ import csv
 import json
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import netCDF4
 import numpy as np
@@ -171,15 +170,17 @@ def test_run__threads_do_not_change_the_layers(tmp_path: Path) -> None:
         assert int((a.variables["exposure_class"][:] == ExposureClass.TRAP).sum()) > 0
 
 
-def test_run__preview_mode_key_routes_fewer_cells(tmp_path: Path) -> None:
+def test_run__preview_mode_key_runout_inside_the_full_one(
+    tmp_path: Path, write_workflow: Callable[..., Path]
+) -> None:
     """Issue 16, session 4: ``[runout] preview_mode = true`` (com4FlowPy's previewMode) is a
     workflow key (default off, booleans only), and a run with it writes a runout inside the
     full one, equal on 1 and 2 threads."""
-    wf = load_workflow_text(tmp_path, BASE + RUNOUT + "preview_mode = true\n")
+    wf = load_workflow(write_workflow(BASE + RUNOUT + "preview_mode = true\n", "p.toml"))
     assert wf.runout is not None and wf.runout.preview_mode
     assert RunoutParams().preview_mode is False
     with pytest.raises(WorkflowError, match="true or false"):
-        load_workflow_text(tmp_path, BASE + RUNOUT + 'preview_mode = "yes"\n')
+        load_workflow(write_workflow(BASE + RUNOUT + 'preview_mode = "yes"\n', "bad.toml"))
     reach = {}
     for name, extra in (("full", ""), ("p1", "preview_mode = true\n"),
                         ("p2", "preview_mode = true\nthreads = 2\n")):  # fmt: skip
@@ -193,9 +194,3 @@ def test_run__preview_mode_key_routes_fewer_cells(tmp_path: Path) -> None:
         np.testing.assert_array_equal(reach["p1"][k], reach["p2"][k], k)
     full, prev = reach["full"]["runout_reach"] == 1, reach["p1"]["runout_reach"] == 1
     assert prev.sum() > 0 and not (prev & ~full).any()
-
-
-def load_workflow_text(tmp_path: Path, text: str) -> Any:
-    path = tmp_path / "text.toml"
-    path.write_text(text)
-    return load_workflow(path)
