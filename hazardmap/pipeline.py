@@ -43,7 +43,7 @@ from hazardmap.outputs import write_run
 from hazardmap.progress import collect_run_log, step
 from hazardmap.run_memory import (
     RunMemory,
-    _check_synthetic_fits,
+    check_synthetic_fits,
     choose_chunks,
     estimate_run_memory,
     runout_bytes_per_cell,
@@ -102,7 +102,7 @@ def load_dem(wf: Workflow, chunks: int | None = None, stream: bool | None = None
     if d.synthetic is not None:
         est = estimate(d.size, d.cell_size_m)
         size = choose_chunks(est, chunks, wf.output.memory_gb)
-        _check_synthetic_fits(est.cells, wf.output.memory_gb)
+        check_synthetic_fits(est.cells, wf.output.memory_gb)
         dem = synthetic_dem(d.synthetic, d.size, d.cell_size_m, d.slope_deg, d.aspect_deg)
         return dem.chunk({"y": size, "x": size}) if size else dem
     path = d.path

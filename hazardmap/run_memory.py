@@ -194,7 +194,7 @@ def choose_chunks(est: RunMemory, chunks: int | None, memory_gb: float | None = 
 BYTES_SYNTHETIC = 12
 
 
-def _check_synthetic_fits(cells: int, memory_gb: float | None) -> None:
+def check_synthetic_fits(cells: int, memory_gb: float | None) -> None:
     """A synthetic DEM is generated whole, in memory, even for a chunked run."""
     budget = memory_budget_gib(memory_gb)
     need = cells * BYTES_SYNTHETIC / 2**30
