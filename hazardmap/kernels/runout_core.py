@@ -19,6 +19,8 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+from hazardmap.kernels.borrow import borrowed
+
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 
@@ -59,18 +61,18 @@ def neighbour_spacing(dx: F64, dy: F64) -> F64:
 
 @njit(cache=True, inline=INLINE)
 def energy_line_heights(
-    z_delta: float, z_nb: F64, dist: F64, tan_alpha: float, max_z_delta: float, out: F64
-) -> F64:
+    z_delta: float, z_nb: F64, nbd: F64, r: int, tan_alpha: float, max_z_delta: float, out: F64
+) -> None:
     """Energy-line height (m) passed to each neighbour, Flow-Py eq. (6)–(7).
 
     z_δ,i = clip(z_δ + (z_0 − z_i) − Δs_i · tan α, 0, z_δ,max): the kinetic-energy height
     at the cell plus the drop to neighbour i minus the friction loss along the energy line of
-    travel angle α over the horizontal step Δs_i (``Cell.calc_z_delta``). Written into ``out``.
+    travel angle α over the horizontal step Δs_i (``Cell.calc_z_delta``; Δs_i from row ``r`` of
+    ``neighbour_spacing``, centre 0). Written into ``out``.
     """
     for k in range(9):
-        v = z_delta + (z_nb[4] - z_nb[k]) - dist[k] * tan_alpha
+        v = z_delta + (z_nb[4] - z_nb[k]) - nbd[r, 0, k] * tan_alpha
         out[k] = min(max(v, 0.0), max_z_delta)
-    return out
 
 
 @njit(cache=True, inline=INLINE)
@@ -98,22 +100,23 @@ def half_angle_tan(s: float) -> float:
 
 @njit(cache=True, inline=INLINE)
 def holmgren_weights(
-    z_nb: F64, dist1: F64, zd_nb: F64, pers: F64, exponent: int, tb: F64, r_t: F64
-) -> F64:
+    z_nb: F64, nbd: F64, r: int, zd_nb: F64, pers: F64, exponent: int, tb: F64, r_t: F64
+) -> None:
     """Terrain routing weights r_t,i of Holmgren (1994), Flow-Py eq. (3)–(4).
 
     tan(β_i/2)^x / Σ tan(β_j/2)^x with β_i = atan((z_0 − z_i)/Δs_i) + 90°, over the
     neighbours with z_δ,i > 0 and persistence > 0 (``Cell.calc_tanbeta``); all zero when no
-    neighbour is eligible. ``dist1`` has 1 at the centre, as in com4FlowPy. ``tb`` is
-    scratch; the weights are written into ``r_t``.
+    neighbour is eligible. Δs_i from row ``r`` of ``neighbour_spacing`` with 1 at the centre, as
+    in com4FlowPy. ``tb`` is scratch; the weights are written into ``r_t``.
     """
-    tb[:] = 0.0
     total = 0.0
     for k in range(9):
+        tb[k] = 0.0
         if k != 4 and zd_nb[k] > 0.0 and pers[k] > 0.0:
-            tb[k] = half_angle_tan((z_nb[4] - z_nb[k]) / dist1[k])
+            tb[k] = half_angle_tan((z_nb[4] - z_nb[k]) / nbd[r, 1, k])
             total += tb[k]
-    r_t[:] = 0.0
+    for k in range(9):
+        r_t[k] = 0.0
     if abs(total) > 0.0:
         powsum = 0.0
         for k in range(9):
@@ -121,22 +124,20 @@ def holmgren_weights(
             powsum += r_t[k]
         for k in range(9):
             r_t[k] = r_t[k] / powsum
-    return r_t
 
 
 @njit(cache=True, inline=INLINE)
-def split_flux(pers: F64, r_t: F64, flux: float, dist: F64) -> F64:
+def split_flux(pers: F64, r_t: F64, flux: float, dist: F64) -> None:
     """Flux sent to each neighbour, Flow-Py eq. (2): flux · p_i r_t,i / Σ p_j r_t,j (into dist)."""
-    dist[:] = 0.0
     s_rt = 0.0
     s_pr = 0.0
     for k in range(9):
+        dist[k] = 0.0
         s_rt += r_t[k]
         s_pr += pers[k] * r_t[k]
     if s_rt > 0.0:
         for k in range(9):
             dist[k] = (pers[k] * r_t[k]) / s_pr * flux
-    return dist
 
 
 @njit(cache=True, inline=INLINE)
@@ -196,6 +197,8 @@ def sort_children(zd: F64, fl: F64, rows: I64, cols: I64, n: int) -> None:
 
 # links = (parent entry, next link or -1)
 E_ROW, E_COL, E_PARENT, E_HEAD, E_FIRST = 0, 1, 2, 3, 4
+#: A path's visit tables (ent_i, ent_f, links) and its visits' scratch (float, int).
+Store = tuple[I64, F64, I64, F64, I64]
 E_FLUX, E_ZD, E_DIST, E_DEP, E_FP, E_SL = 0, 1, 2, 3, 4, 5
 N_ENT_F = 6
 # Fields of the accumulated output stack (``route_all``'s return value).
@@ -206,11 +209,11 @@ N_OUT = 11
 
 
 @njit(cache=True, inline=INLINE)
-def shortest_path_length(idx: int, ent_i: I64, ent_f: F64, links: I64, dist: F64) -> float:
+def shortest_path_length(idx: int, ent_i: I64, ent_f: F64, links: I64, nbd: F64) -> float:
     """Shortest horizontal path length (m) from the release cell, over all parents.
 
     ``Cell.calcDistMin``: min over parents of (step from parent + parent's path length); the
-    step is the neighbour distance of the cell's row (``dist``, from ``neighbour_spacing``;
+    step is the neighbour distance of the cell's row (``nbd``, from ``neighbour_spacing``;
     com4FlowPy: one square cell size).
     """
     r = ent_i[idx, E_ROW]
@@ -220,24 +223,27 @@ def shortest_path_length(idx: int, ent_i: I64, ent_f: F64, links: I64, dist: F64
     while link >= 0:
         p = links[link, 0]
         k = 3 * (ent_i[p, E_ROW] - r + 1) + ent_i[p, E_COL] - c + 1
-        best = min(best, dist[k] + ent_f[p, E_DIST])
+        best = min(best, nbd[r, 0, k] + ent_f[p, E_DIST])
         link = links[link, 1]
     return best
 
 
 @njit(cache=True, inline=INLINE)
-def persistence_field(idx: int, ent_i: I64, ent_f: F64, links: I64, pers: F64, no_flow: F64) -> F64:
+def persistence_field(
+    idx: int, ent_i: I64, ent_f: F64, links: I64, pers: F64, no_flow: F64
+) -> None:
     """Persistence p_i of each neighbour (``Cell.calc_persistence`` times ``no_flow``).
 
     1 everywhere for the release cell and its direct children; else the sum over parents of
     their direction memory weighted by the parent's z_δ, 0 towards any parent. Written into
     ``pers`` (``no_flow`` is scratch).
     """
-    pers[:] = 0.0
-    no_flow[:] = 1.0
-    if idx == 0 or ent_i[idx, E_PARENT] == 0:
-        pers[:] = 1.0
-        return pers
+    first = idx == 0 or ent_i[idx, E_PARENT] == 0
+    for k in range(9):
+        pers[k] = 1.0 if first else 0.0
+        no_flow[k] = 1.0
+    if first:
+        return
     r = ent_i[idx, E_ROW]
     c = ent_i[idx, E_COL]
     link = ent_i[idx, E_HEAD]
@@ -249,42 +255,54 @@ def persistence_field(idx: int, ent_i: I64, ent_f: F64, links: I64, pers: F64, n
         link = links[link, 1]
     for k in range(9):
         pers[k] *= no_flow[k]
-    return pers
 
 
 @njit(cache=True, inline=INLINE)
-def neighbourhood(dem: F64, r: int, c: int, z: F64) -> F64:
+def neighbourhood(dem: F64, r: int, c: int, z: F64) -> None:
     """The 3×3 elevations around (r, c), flattened row-major (into z)."""
     for k in range(9):
         z[k] = dem[r + k // 3 - 1, c + k % 3 - 1]
-    return z
+
+
+#: Scratch of one path's visits (``path_scratch``): 3×3 elevations, z_δ passed on,
+#: persistence, no-flow mask, tan(β/2), Holmgren weights, flux passed on, then the children's
+#: z_δ and flux (all float, 9 each) and rows and columns (int, 9 each).
+Scratch = tuple[F64, F64, F64, F64, F64, F64, F64, F64, F64, I64, I64]
+
+
+@njit(cache=True)
+def path_scratch(f: F64, i: I64) -> Scratch:
+    """The rows of the visit tables' scratch ``f`` (9, 9) and ``i`` (2, 9) as borrowed views
+    (:func:`~hazardmap.kernels.borrow.borrowed`: a visit counts no references)."""
+    b = borrowed
+    return (b(f[0]), b(f[1]), b(f[2]), b(f[3]), b(f[4]), b(f[5]), b(f[6]), b(f[7]), b(f[8]),
+            b(i[0]), b(i[1]))  # fmt: skip
 
 
 @njit(cache=True, inline=INLINE)
 def cell_distribution(
-    idx: int, ent_i: I64, ent_f: F64, links: I64, dem: F64, sp: tuple[F64, F64, F64], par: F64,
-    scr: F64,
-) -> tuple[F64, F64, float, float]:  # fmt: skip
+    idx: int, ent_i: I64, ent_f: F64, links: I64, dem: F64, nbd: F64, par: F64,
+    scr: Scratch,
+) -> float:  # fmt: skip
     """One cell's step (``Cell.calc_distribution``): flux and z_δ sent to each neighbour.
 
-    ``sp`` = (dx per row, dy per row, neighbour distances per row (ny, 2, 9): centre 0 and 1,
-    see ``neighbour_spacing``); ``par`` = (tan α, flux threshold, z_δ,max, exponent); ``scr``
-    a (7, 9) scratch. Returns (flux to each neighbour, z_δ of each neighbour (views of
-    ``scr``), deposited flux, shortest path length m); a child is a neighbour whose flux ≥
-    threshold.
+    ``nbd``: neighbour distances per row (ny, 2, 9), centre 0 and 1 (``neighbour_spacing``);
+    ``par`` = (tan α, flux threshold, z_δ,max, exponent). The z_δ of each neighbour goes to
+    ``scr[1]``, the flux sent to each to ``scr[6]``; a child is a neighbour whose flux ≥
+    threshold. Sets the visit's shortest path length and returns the deposited flux.
     """
+    z_nb, zd_nb, pers, no_flow, tb, r_t = scr[0], scr[1], scr[2], scr[3], scr[4], scr[5]
+    dist = scr[6]
     r = ent_i[idx, E_ROW]
     c = ent_i[idx, E_COL]
-    nbd = sp[2]
     if idx > 0:
-        ent_f[idx, E_DIST] = shortest_path_length(idx, ent_i, ent_f, links, nbd[r, 0])
-    z_nb = neighbourhood(dem, r, c, scr[0])
-    zd_nb = energy_line_heights(ent_f[idx, E_ZD], z_nb, nbd[r, 0], par[0], par[2], scr[1])
-    pers = persistence_field(idx, ent_i, ent_f, links, scr[2], scr[3])
-    r_t = holmgren_weights(z_nb, nbd[r, 1], zd_nb, pers, int(par[3]), scr[4], scr[5])
-    dist = split_flux(pers, r_t, ent_f[idx, E_FLUX], scr[6])
-    dep = apply_flux_threshold(dist, ent_f[idx, E_FLUX], par[1])
-    return dist, zd_nb, dep, ent_f[idx, E_DIST]
+        ent_f[idx, E_DIST] = shortest_path_length(idx, ent_i, ent_f, links, nbd)
+    neighbourhood(dem, r, c, z_nb)
+    energy_line_heights(ent_f[idx, E_ZD], z_nb, nbd, r, par[0], par[2], zd_nb)
+    persistence_field(idx, ent_i, ent_f, links, pers, no_flow)
+    holmgren_weights(z_nb, nbd, r, zd_nb, pers, int(par[3]), tb, r_t)
+    split_flux(pers, r_t, ent_f[idx, E_FLUX], dist)
+    return apply_flux_threshold(dist, ent_f[idx, E_FLUX], par[1])
 
 
 @njit(cache=True, inline=INLINE)
@@ -315,36 +333,33 @@ def record_visit(idx: int, zone: int, ent_i: I64, ent_f: F64, out: F64) -> None:
 @njit(cache=True)
 def fold_path(n: int, zone: int, ent_i: I64, ent_f: F64, out: F64) -> None:
     """Fold a routed path's ``n`` visits, in order, into the output stack."""
+    ent_i, ent_f, out = borrowed(ent_i), borrowed(ent_f), borrowed(out)
     for idx in range(n):
         record_visit(idx, zone, ent_i, ent_f, out)
 
 
 @njit(cache=True, inline=INLINE)
 def travel_tangents(
-    idx: int, ent_i: I64, dem: F64, dx: F64, dy: F64, path_m: float, out: F64
-) -> F64:
+    idx: int, ent_i: I64, dem: F64, dx: F64, dy: F64, path_m: float
+) -> tuple[float, float]:
     """Tangents of the travel angles from the release cell (entry 0) to entry ``idx``.
 
     Flow path (``Cell.calc_fp_travelangle``): Δz / shortest path length. Straight line
     (``calc_sl_travelangle``): Δz / straight horizontal distance, NaN on the release cell
     itself (com4FlowPy: 0/0, ignored); its spacings are the mean of the two rows'. Both 0 on
-    the release cell's first visit. Written into ``out`` (2 values). The paths keep the
+    the release cell's first visit. Returns (flow path, straight line). The paths keep the
     largest tangent per cell and :func:`angles_from_tangents` takes the angle once at the
     end: atan and the degree factor are monotonic, so max(angle) = angle(max tangent).
     """
-    out[0] = 0.0
-    out[1] = 0.0
     if idx == 0:
-        return out
+        return 0.0, 0.0
     r0, c0 = ent_i[0, E_ROW], ent_i[0, E_COL]
     r, c = ent_i[idx, E_ROW], ent_i[idx, E_COL]
     dh = dem[r0, c0] - dem[r, c]
-    out[0] = dh / path_m
     sx = abs(c - c0) * 0.5 * (dx[r0] + dx[r])
     sy = abs(r - r0) * 0.5 * (dy[r0] + dy[r])
     ds = math.sqrt(sx * sx + sy * sy)
-    out[1] = dh / ds if ds > 0.0 else np.nan
-    return out
+    return dh / path_m, dh / ds if ds > 0.0 else np.nan
 
 
 @njit(cache=True)
@@ -356,26 +371,6 @@ def angles_from_tangents(out: F64) -> None:
             for f in (O_FP, O_SL):
                 if out[r, c, f] > -np.inf:
                     out[r, c, f] = math.degrees(math.atan(out[r, c, f]))
-
-
-@njit(cache=True, inline=INLINE)
-def grow_int(a: I64, need: int) -> I64:
-    """``a`` with at least ``need`` rows (doubling), the old rows copied."""
-    if need <= a.shape[0]:
-        return a
-    b = np.empty((max(need, 2 * a.shape[0]), a.shape[1]), dtype=np.int64)
-    b[: a.shape[0]] = a
-    return b
-
-
-@njit(cache=True, inline=INLINE)
-def grow_float(a: F64, need: int) -> F64:
-    """``a`` with at least ``need`` rows (doubling), the old rows copied."""
-    if need <= a.shape[0]:
-        return a
-    b = np.empty((max(need, 2 * a.shape[0]), a.shape[1]))
-    b[: a.shape[0]] = a
-    return b
 
 
 @njit(cache=True, inline=INLINE)
@@ -410,10 +405,11 @@ def add_child(
 
 @njit(cache=True, inline=INLINE)
 def children_of(
-    dist: F64, zd_nb: F64, r: int, c: int, threshold: float, kf: F64, ki: I64
-) -> tuple[F64, F64, I64, I64, int]:
-    """The neighbours with flux ≥ threshold, sorted by (z_δ, flux, row, col)."""
-    zd, fl, rows, cols = kf[0], kf[1], ki[0], ki[1]
+    dist: F64, zd_nb: F64, r: int, c: int, threshold: float, zd: F64, fl: F64, rows: I64,
+    cols: I64,
+) -> int:  # fmt: skip
+    """The neighbours with flux ≥ threshold, sorted by (z_δ, flux, row, col), into (zd, fl,
+    rows, cols); returns how many."""
     n = 0
     for k in range(9):
         if dist[k] >= threshold:
@@ -421,43 +417,70 @@ def children_of(
             rows[n], cols[n] = r + k // 3 - 1, c + k % 3 - 1
             n += 1
     sort_children(zd, fl, rows, cols, n)
-    return zd, fl, rows, cols, n
+    return n
+
+
+@njit(cache=True)
+def visit_tables(cap: int) -> Store:
+    """Empty visit tables of one path for ``cap`` visits (``route_release_cell``'s store):
+    integer and float entries, parent links, and the visits' float and integer scratch."""
+    return (
+        np.empty((cap, 5), np.int64),
+        np.empty((cap, N_ENT_F)),
+        np.empty((cap, 2), np.int64),
+        np.empty((9, 9)),
+        np.empty((2, 9), np.int64),
+    )
+
+
+@njit(cache=True)
+def route_path(
+    r0: int, c0: int, dem: F64, valid: npt.NDArray[np.bool_], sp: tuple[F64, F64, F64],
+    par: F64, pending: I64, store: Store,
+) -> tuple[Store, int]:  # fmt: skip
+    """:func:`route_release_cell` into ``store``, or into tables twice as large until the
+    path fits: (the tables used, for reuse, and the number of visits)."""
+    n = route_release_cell(r0, c0, dem, valid, sp, par, pending, store)
+    while n < 0:
+        store = visit_tables(2 * store[0].shape[0])
+        n = route_release_cell(r0, c0, dem, valid, sp, par, pending, store)
+    return store, n
 
 
 @njit(cache=True)
 def route_release_cell(
     r0: int, c0: int, dem: F64, valid: npt.NDArray[np.bool_], sp: tuple[F64, F64, F64],
-    par: F64, pending: I64, store: tuple[I64, F64, I64], fixed: bool,
-) -> tuple[I64, F64, I64, int]:  # fmt: skip
+    par: F64, pending: I64, store: Store,
+) -> int:  # fmt: skip
     """Route one release cell's avalanche to its end (one iteration of com4FlowPy's loop).
 
     Visits are processed in the order they were created (breadth first, children of a cell
     in ascending z_δ); a cell reached again after its visit was processed is visited anew.
-    Returns the visit tables (enlarged as needed, for reuse) and the number of visits; with
-    ``fixed`` the tables are not enlarged and −1 visits means they were too small. The
-    path is folded into the results by :func:`fold_path`.
+    Fills the visit tables ``store`` (:func:`visit_tables`) and returns the number of visits,
+    or −1 if the tables were too small (route again with larger ones: tables never grow
+    inside the loop, which keeps numba's reference counting out of it). The path is folded
+    into the results by :func:`fold_path`.
     """
-    ent_i, ent_f, links = store
+    ent_i, ent_f, links = borrowed(store[0]), borrowed(store[1]), borrowed(store[2])
+    dem, valid, par, pending = borrowed(dem), borrowed(valid), borrowed(par), borrowed(pending)
+    dx, dy, nbd = borrowed(sp[0]), borrowed(sp[1]), borrowed(sp[2])
     ent_i[0, E_ROW], ent_i[0, E_COL], ent_i[0, E_PARENT] = r0, c0, -1
     ent_i[0, E_HEAD], ent_i[0, E_FIRST] = -1, 1
     ent_f[0, E_FLUX], ent_f[0, E_ZD], ent_f[0, E_DIST] = 1.0, 0.0, 0.0
     pending[r0, c0] = 0
-    scr = np.empty((10, 9))
-    ki = np.empty((2, 9), dtype=np.int64)
+    scr = path_scratch(store[3], store[4])
+    zd, fl, rows, cols = scr[7], scr[8], scr[9], scr[10]
     n, nl, idx = 1, 0, 0
     overflow = False
     while idx < n:
-        dist, zd_nb, dep, path_m = cell_distribution(idx, ent_i, ent_f, links, dem, sp, par, scr)
+        dep = cell_distribution(idx, ent_i, ent_f, links, dem, nbd, par, scr)
         r, c = ent_i[idx, E_ROW], ent_i[idx, E_COL]
-        gam = travel_tangents(idx, ent_i, dem, sp[0], sp[1], path_m, scr[7])
-        ent_f[idx, E_DEP], ent_f[idx, E_FP], ent_f[idx, E_SL] = dep, gam[0], gam[1]
-        zd, fl, rows, cols, m = children_of(dist, zd_nb, r, c, par[1], scr[8:], ki)
-        if fixed and (n + m > ent_i.shape[0] or nl + m > links.shape[0]):
+        fp, sl = travel_tangents(idx, ent_i, dem, dx, dy, ent_f[idx, E_DIST])
+        ent_f[idx, E_DEP], ent_f[idx, E_FP], ent_f[idx, E_SL] = dep, fp, sl
+        m = children_of(scr[6], scr[1], r, c, par[1], zd, fl, rows, cols)
+        if n + m > ent_i.shape[0] or nl + m > links.shape[0]:
             overflow = True
             break
-        ent_i = grow_int(ent_i, n + m)
-        ent_f = grow_float(ent_f, n + m)
-        links = grow_int(links, nl + m)
         for j in range(m):
             if valid[rows[j], cols[j]]:
                 n, nl = add_child(
@@ -466,4 +489,4 @@ def route_release_cell(
         idx += 1
     for i in range(n):
         pending[ent_i[i, E_ROW], ent_i[i, E_COL]] = -1
-    return ent_i, ent_f, links, -1 if overflow else n
+    return -1 if overflow else n

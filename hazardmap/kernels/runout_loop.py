@@ -15,7 +15,6 @@ import numpy.typing as npt
 from numba import njit
 
 from hazardmap.kernels.runout_core import (
-    N_ENT_F,
     N_OUT,
     O_FLUX,
     O_FP,
@@ -26,7 +25,8 @@ from hazardmap.kernels.runout_core import (
     O_ZONE_ZD,
     fold_path,
     neighbour_spacing,
-    route_release_cell,
+    route_path,
+    visit_tables,
 )
 from hazardmap.kernels.runout_skip import kth_listed, listed_tree, mark_dominated, unlist_reached
 
@@ -55,12 +55,6 @@ def cell_grid(rows: I64, cols: I64, values: I64, shape: tuple[int, int]) -> I64:
     for i in range(rows.shape[0]):
         grid[rows[i], cols[i]] = values[i]
     return grid
-
-
-@njit(cache=True)
-def visit_tables(cap: int) -> tuple[I64, F64, I64]:
-    """Empty visit tables of one path for ``cap`` visits (``route_release_cell``'s store)."""
-    return np.empty((cap, 5), np.int64), np.empty((cap, N_ENT_F)), np.empty((cap, 2), np.int64)
 
 
 @njit(cache=True)
@@ -135,18 +129,11 @@ def route_all(
     state = loop_state(rows, cols, zones, (dem.shape[0], dem.shape[1]), dominance_flux)
     pending = np.full(dem.shape, -1, dtype=np.int64)
     sp = (dx, dy, neighbour_spacing(dx, dy))
-    store = (
-        np.empty((1024, 5), np.int64),
-        np.empty((1024, N_ENT_F)),
-        np.empty((1024, 2), np.int64),
-    )
+    store = visit_tables(1024)
     it = 0
     while True:
         i, it = next_routed(it, valid, (rows, cols), state[1], state[2][2])
         if i < 0:
             return state[0]
-        ent_i, ent_f, links, n = route_release_cell(
-            rows[i], cols[i], dem, valid, sp, par, pending, store, False
-        )
-        store = (ent_i, ent_f, links)
-        take_path(i, n, (rows, cols, zones), (ent_i, ent_f), state, preview)
+        store, n = route_path(rows[i], cols[i], dem, valid, sp, par, pending, store)
+        take_path(i, n, (rows, cols, zones), (store[0], store[1]), state, preview)

@@ -21,21 +21,25 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from hazardmap.kernels.runout_core import neighbour_spacing, route_release_cell
+from hazardmap.kernels.runout_core import (
+    Store,
+    neighbour_spacing,
+    route_release_cell,
+    visit_tables,
+)
 from hazardmap.kernels.runout_loop import (
     Listing,
     Skip,
     loop_state,
     next_routed,
     take_path,
-    visit_tables,
 )
 from hazardmap.kernels.runout_skip import listed_rank
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 Bool = npt.NDArray[np.bool_]
-Slot = tuple[I64, F64, I64, I64]  #: visit tables (int, float, links) and visit grid
+Slot = tuple[Store, I64]  #: visit tables and scratch (``visit_tables``), visit grid
 SLOT_VISITS = 4096  #: first capacity (visits) of a slot; doubled when a path outgrows it
 
 
@@ -81,13 +85,12 @@ def route_into(
 ) -> int:
     """Route the release cell at (r0, c0) into ``slot``; its visits, or −1 if the slot is
     too small. Releases the GIL."""
-    ti, tf, tl, pend = slot
-    return route_release_cell(r0, c0, grid[0], grid[1], sp, par, pend, (ti, tf, tl), True)[3]
+    return route_release_cell(r0, c0, grid[0], grid[1], sp, par, slot[1], slot[0])
 
 
 def new_slot(cap: int, shape: tuple[int, int]) -> Slot:
     """Empty visit tables for ``cap`` visits and a clear visit grid."""
-    return (*visit_tables(cap), np.full(shape, -1, np.int64))
+    return visit_tables(cap), np.full(shape, -1, np.int64)
 
 
 RouteFn = Callable[[int, Slot], int]
@@ -125,7 +128,7 @@ class _Speculation:
             slot = self.free.pop() if self.free else new_slot(SLOT_VISITS, self.shape)
             n = self.run(i, slot)
         while n < 0:  # the path outgrew the slot: a larger one
-            slot = new_slot(2 * slot[0].shape[0], self.shape)
+            slot = new_slot(2 * slot[0][0].shape[0], self.shape)
             n = self.run(i, slot)
         return slot, n
 
@@ -161,6 +164,6 @@ def route_preview(
             spec.reclaim(flight[dead].tolist())
             spec.launch(pool, window[:k])
             slot, visits = spec.take(i)
-            take_path(i, visits, cells, (slot[0], slot[1]), state, True)
+            take_path(i, visits, cells, (slot[0][0], slot[0][1]), state, True)
             spec.give_back(slot)
             it = nxt
