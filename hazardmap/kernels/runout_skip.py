@@ -13,6 +13,8 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+from hazardmap.kernels.borrow import borrowed
+
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 
@@ -90,6 +92,13 @@ def unlist_reached(
 ) -> None:
     """Preview mode: unlist every release cell this path's ``n`` visits reached with
     float32(z_δ) > 0 (``position``: the sorted position of each release cell, −1 elsewhere)."""
+    ent_i, ent_f, position, listed = (
+        borrowed(ent_i),
+        borrowed(ent_f),
+        borrowed(position),
+        borrowed(listed),
+    )
+    tree = borrowed(tree)
     for i in range(n):
         r, c = ent_i[i, 0], ent_i[i, 1]
         p = position[r, c]
