@@ -1,21 +1,22 @@
-"""com4FlowPy's preview mode on several threads (issue 16, session 4).
+"""com4FlowPy's preview mode on several threads (issue 16, sessions 4–5).
 
 In preview mode (``route_all(..., preview=True)``) a release cell that an earlier path
 reached with z_δ > 0 leaves the list, so which cell is routed next depends on every earlier
-path. Here worker threads route, speculatively, the next cells the serial loop would route if
-no path unlisted another (:func:`candidates`), each into a slot of its own (visit tables and
-visit grid); the main thread takes the paths in the serial loop's order (:func:`next_routed`),
-folds each into the output stack and unlists what it reached, exactly as the serial loop;
-a speculative path whose cell the serial loop will not route is dropped (:func:`stale`).
-The result is that of the serial loop, bit for bit, for any number of threads. The workers
-are Python threads running a numba function that releases the GIL (an OpenMP ``prange``
+path. Here the next cells the serial loop would route if no path unlisted another
+(:func:`candidates`) are queued and routed ahead, each into a slot of its own (visit tables
+and visit grid), by ``n_threads − 1`` worker threads and by the main thread itself while the
+path it needs is still being routed (:class:`_Ahead`). The main thread takes the paths in the
+serial loop's order (:func:`next_routed`), folds each into the output stack and unlists what
+it reached, exactly as the serial loop; a path whose cell the serial loop will not route is
+dropped (:func:`stale`). The result is that of the serial loop, bit for bit, for any number
+of threads. The routing is a numba function that releases the GIL (an OpenMP ``prange``
 spun its workers and lost to one thread on a loaded machine).
 """
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 import numpy.typing as npt
@@ -96,52 +97,113 @@ def new_slot(cap: int, shape: tuple[int, int]) -> Slot:
 RouteFn = Callable[[int, Slot], int]
 
 
-class _Speculation:
-    """The slots (at most ``n_slots`` kept) and the paths in flight (cell → slot, future)."""
+class _Ahead:
+    """Release cells routed ahead of the serial loop: a queue in the loop's order, the cells
+    being routed, the paths done (cell → slot, visits) and at most ``n_slots`` slots. Worker
+    threads take the queue's head; so does the main thread while the path it needs next is
+    still being routed (it never waits while there is work). All state is under ``cv``."""
 
     def __init__(self, n_slots: int, shape: tuple[int, int], run: RouteFn) -> None:
         self.n_slots, self.shape, self.run = n_slots, shape, run
+        self.cv = threading.Condition()
+        self.queue: list[int] = []
+        self.busy: set[int] = set()
+        self.dropped: set[int] = set()  # being routed, but the loop will not take them
+        self.done: dict[int, tuple[Slot, int]] = {}
         self.free = [new_slot(SLOT_VISITS, shape) for _ in range(n_slots)]
-        self.flight: dict[int, tuple[Slot, Future[int]]] = {}
+        self.closed = False
+        self.error: BaseException | None = None
 
-    def launch(self, pool: ThreadPoolExecutor, cells: I64) -> None:
-        """Route ahead the given cells not yet in flight, while slots are free."""
-        for c in (int(v) for v in cells):
-            if c not in self.flight and self.free:
-                slot = self.free.pop()
-                self.flight[c] = (slot, pool.submit(self.run, c, slot))
+    def outstanding(self) -> list[int]:
+        """The cells queued, being routed (and still wanted) or done (under the lock)."""
+        return [*self.queue, *(self.busy - self.dropped), *self.done]
 
-    def reclaim(self, dead: list[int]) -> None:
-        """Free the slots of finished paths the serial loop will not take."""
-        for c in dead:
-            slot, fut = self.flight[c]
-            if fut.done():
-                del self.flight[c]
-                self.free.append(slot)
+    def _route(self, c: int) -> None:
+        """Route the queue's head or cell ``c`` (called under the lock, which it releases
+        while routing)."""
+        if c in self.queue:
+            self.queue.remove(c)
+        self.busy.add(c)
+        slot = self.free.pop() if self.free else new_slot(SLOT_VISITS, self.shape)
+        self.cv.release()
+        try:
+            n = self.run(c, slot)
+            while n < 0:  # the path outgrew the slot: a larger one
+                slot = new_slot(2 * slot[0][0].shape[0], self.shape)
+                n = self.run(c, slot)
+        finally:
+            self.cv.acquire()
+        self.busy.discard(c)
+        if c in self.dropped:
+            self.dropped.discard(c)
+            self.give_back(slot)
+        else:
+            self.done[c] = (slot, n)
+        self.cv.notify_all()
+
+    def work(self) -> None:
+        """A worker thread: route the queue's head until closed."""
+        with self.cv:
+            try:
+                while True:
+                    while not self.queue and not self.closed:
+                        self.cv.wait()
+                    if self.closed:
+                        return
+                    self._route(self.queue[0])
+            except BaseException as exc:  # handed to the main thread
+                self.error = exc
+                self.cv.notify_all()
+
+    def refresh(self, window: I64, dead: list[int]) -> None:
+        """Forget the cells the loop will not route (``dead``), queue the window's others."""
+        with self.cv:
+            for c in dead:
+                if c in self.queue:
+                    self.queue.remove(c)
+                elif c in self.done:
+                    self.give_back(self.done.pop(c)[0])
+                elif c in self.busy:
+                    self.dropped.add(c)
+            known = set(self.outstanding())
+            for c in (int(v) for v in window):
+                if c not in known and len(known) < self.n_slots:
+                    self.queue.append(c)
+                    known.add(c)
+            self.cv.notify_all()
 
     def take(self, i: int) -> tuple[Slot, int]:
-        """Cell ``i``'s slot and visits: from its path in flight, else routed here."""
-        if i in self.flight:
-            slot, fut = self.flight.pop(i)
-            n = fut.result()
-        else:
-            slot = self.free.pop() if self.free else new_slot(SLOT_VISITS, self.shape)
-            n = self.run(i, slot)
-        while n < 0:  # the path outgrew the slot: a larger one
-            slot = new_slot(2 * slot[0][0].shape[0], self.shape)
-            n = self.run(i, slot)
-        return slot, n
+        """Cell ``i``'s path: done ahead, else routed here (routing the queue's head, not
+        waiting, while a worker is still on ``i``)."""
+        with self.cv:
+            while i not in self.done:
+                if self.error is not None:
+                    raise self.error
+                if i not in self.busy:
+                    self._route(i)
+                elif self.queue:
+                    self._route(self.queue[0])
+                else:
+                    self.cv.wait()
+            return self.done.pop(i)
 
     def give_back(self, slot: Slot) -> None:
-        if len(self.free) + len(self.flight) < self.n_slots:
+        if len(self.free) < self.n_slots:
             self.free.append(slot)
+
+    def close(self) -> None:
+        with self.cv:
+            self.closed = True
+            self.cv.notify_all()
 
 
 def route_preview(
     dem: F64, valid: Bool, cells: tuple[I64, I64, I64], spacing: tuple[F64, F64],
     par: F64, dominance_flux: float, n_threads: int,
 ) -> F64:  # fmt: skip
-    """``route_all(..., preview=True)`` with paths routed ahead on ``n_threads`` threads."""
+    """``route_all(..., preview=True)`` on ``n_threads`` threads: the main thread and
+    ``n_threads`` − 1 workers route the next candidates, the main thread takes the paths in
+    the serial order."""
     rows, cols, zones = cells
     shape = (dem.shape[0], dem.shape[1])
     state = loop_state(rows, cols, zones, shape, dominance_flux)
@@ -151,19 +213,27 @@ def route_preview(
     def run(c: int, slot: Slot) -> int:
         return int(route_into(int(rows[c]), int(cols[c]), (dem, valid), sp, par, slot))
 
-    spec = _Speculation(2 * n_threads, shape, run)
+    ahead = _Ahead(2 * n_threads, shape, run)
     window = np.empty(2 * n_threads, np.int64)
+    workers = [threading.Thread(target=ahead.work) for _ in range(n_threads - 1)]
+    for w in workers:
+        w.start()
     it = 0
-    with ThreadPoolExecutor(max_workers=n_threads) as pool:
+    try:
         while True:
-            flight = np.fromiter(spec.flight, np.int64, len(spec.flight))
+            with ahead.cv:
+                flight = np.array(ahead.outstanding(), np.int64)
             dead = np.empty(flight.shape[0], np.bool_)
             i, nxt, k = plan(it, (rows, cols), valid, dom, listing, flight, dead, window)
             if i < 0:
                 return out
-            spec.reclaim(flight[dead].tolist())
-            spec.launch(pool, window[:k])
-            slot, visits = spec.take(i)
+            ahead.refresh(window[:k], flight[dead].tolist())
+            slot, visits = ahead.take(i)
             take_path(i, visits, cells, (slot[0][0], slot[0][1]), state, True)
-            spec.give_back(slot)
+            with ahead.cv:
+                ahead.give_back(slot)
             it = nxt
+    finally:
+        ahead.close()
+        for w in workers:
+            w.join()

@@ -9,6 +9,8 @@ so every thread count gives the serial result bit for bit.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pytest
 from test_runout_speed import CELL_M, assert_bit_identical, bowl_slope
@@ -62,3 +64,48 @@ def test_preview__slots_grow_when_a_path_outgrows_them(monkeypatch: pytest.Monke
     one = runout(z, rel, CELL_M, preview=True)
     monkeypatch.setattr(runout_preview, "SLOT_VISITS", 8)  # every path needs a larger slot
     assert_bit_identical(one, runout(z, rel, CELL_M, preview=True, n_threads=2))
+
+
+def _ahead_with_worker(
+    run: runout_preview.RouteFn,
+) -> tuple[runout_preview._Ahead, threading.Thread]:
+    ahead = runout_preview._Ahead(4, (3, 3), run)
+    worker = threading.Thread(target=ahead.work)
+    worker.start()
+    return ahead, worker
+
+
+def test_ahead__paths_taken_in_order_whoever_routes_them() -> None:
+    routed: list[int] = []
+
+    def run(c: int, slot: runout_preview.Slot) -> int:
+        routed.append(c)
+        return 10 * c + 1
+
+    ahead, worker = _ahead_with_worker(run)
+    try:
+        ahead.refresh(np.array([0, 1, 2, 3]), [])
+        ahead.refresh(np.array([4]), [2])  # cell 2 will not be routed by the loop
+        got = [ahead.take(c)[1] for c in (0, 1, 3)]
+    finally:
+        ahead.close()
+        worker.join()
+    assert got == [1, 11, 31]
+    assert sorted(set(routed)) == sorted(routed)  # no path routed twice
+
+
+def test_ahead__a_failing_path_raises_in_the_main_thread() -> None:
+    def run(c: int, slot: runout_preview.Slot) -> int:
+        if c == 1:
+            raise RuntimeError("path 1 failed")
+        return 1
+
+    ahead, worker = _ahead_with_worker(run)
+    try:
+        ahead.refresh(np.array([0, 1, 2]), [])
+        with pytest.raises(RuntimeError, match="path 1 failed"):
+            for c in (0, 1, 2):
+                ahead.take(c)
+    finally:
+        ahead.close()
+        worker.join()
