@@ -11,12 +11,13 @@ cell per chunk.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import numpy.typing as npt
-from numba import njit, prange
+from numba import njit
 
 from hazardmap.kernels.runout_core import (
-    N_OUT,
     O_COUNT,
     O_DEP,
     O_FLUX,
@@ -64,7 +65,6 @@ def combine_stacks(stacks: F64) -> F64:
     return out
 
 
-@njit(cache=True, parallel=True)
 def route_parallel(
     dem: F64,
     valid: npt.NDArray[np.bool_],
@@ -74,27 +74,25 @@ def route_parallel(
     par: F64,
     dominance_flux: float,
 ) -> F64:
-    """``route_all`` over the chunks of release cells ``chunk_of`` (0 … n−1), one per thread.
+    """``route_all`` over the chunks of release cells ``chunk_of`` (0 … n−1), one thread each.
 
-    ``cells`` = (rows, cols, zone ids) in routing order; each chunk keeps that order.
+    ``cells`` = (rows, cols, zone ids) in routing order; each chunk keeps that order. The
+    threads are Python threads running ``route_all``, which releases the GIL (numba's OpenMP
+    ``prange`` spun its idle workers and lost to one thread on a loaded machine).
     """
     rows, cols, zones = cells
-    ny, nx = dem.shape
     n_chunks = int(chunk_of.max()) + 1 if chunk_of.shape[0] > 0 else 1
-    stacks = np.empty((n_chunks, ny, nx, N_OUT))
-    for k in prange(n_chunks):
+
+    def chunk(k: int) -> F64:
         sel = np.nonzero(chunk_of == k)[0]
-        stacks[k] = route_all(
-            dem,
-            valid,
-            rows[sel],
-            cols[sel],
-            zones[sel],
-            spacing[0],
-            spacing[1],
-            par,
+        stack: F64 = route_all(
+            dem, valid, rows[sel], cols[sel], zones[sel], spacing[0], spacing[1], par,
             dominance_flux,
-        )
+        )  # fmt: skip
+        return stack
+
+    with ThreadPoolExecutor(max_workers=n_chunks) as pool:
+        stacks = np.stack(list(pool.map(chunk, range(n_chunks))))
     return combine_stacks(stacks)
 
 
