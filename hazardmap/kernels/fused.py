@@ -30,6 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hazardmap.constants import G_M_S2
+from hazardmap.kernels import fused_nb as nb
 from hazardmap.kernels.blocks import per_row_spacing
 
 F32 = npt.NDArray[np.float32]
@@ -47,8 +48,8 @@ STRIP_CELLS = 131072
 NODATA_U8 = 255
 
 _ROW_WEIGHTS = np.array([1.0, 2.0, 1.0])
-_NAN32 = np.float32(np.nan)
-_DEG360 = np.float32(360.0)
+#: ``hit`` of a boolean ``connected`` mask viewed as uint8 labels 0/1 (:func:`classes_into`).
+_MASK_HIT = np.array([False, True])
 #: ``np.degrees``/``np.radians`` of float32 are one multiplication by these float32 constants
 #: (numpy's ``x * (180.0f / NPY_PIf)``); multiplying is ten times faster than the ufuncs.
 DEGREES = np.float32(180.0) / np.float32(np.pi)
@@ -87,6 +88,20 @@ def run_strips(
         return
     with ThreadPoolExecutor(workers) as pool:
         list(pool.map(lambda s: fn(*s), strips))
+
+
+def finite_range(
+    values: npt.NDArray[np.floating], threads: int | None = None
+) -> tuple[int, float, float]:
+    """Count, minimum and maximum of the finite values of a grid (``0, inf, −inf`` if none):
+    ``io.band.ValueStats.of_values`` without its compressed copy of the values."""
+    parts: list[tuple[int, float, float]] = []
+
+    def strip(r0: int, r1: int) -> None:
+        parts.append(nb.finite_range(values[r0:r1]))
+
+    run_strips(strip, values.shape[0], values.shape[1], threads)
+    return sum(p[0] for p in parts), min(p[1] for p in parts), max(p[2] for p in parts)
 
 
 _local = threading.local()
@@ -185,77 +200,25 @@ def _neg_gradient_strip(b: _Block, r0: int, r1: int) -> tuple[F32, F32]:
     h = r1 - r0
     zp = _padded_strip(b, r0, r1)
     zrows = np.clip(np.arange(b.oy + r0 - 1, b.oy + r1 + 1), 0, b.z.shape[0] - 1)
-    den_x = (2.0 * b.dx[zrows].reshape(-1, 1)).astype(np.float32)
-    den_y = -(8.0 * b.dy[b.oy + r0 : b.oy + r1].reshape(-1, 1)).astype(np.float32)
+    den_x = (2.0 * b.dx[zrows]).astype(np.float32)
+    den_y = -(8.0 * b.dy[b.oy + r0 : b.oy + r1]).astype(np.float32)
     rt = _scratch("rt", (h + 2, b.nx), np.float32)
-    np.subtract(zp[:, 2:], zp[:, :-2], out=rt)
-    # one divisor per row: a scalar divide is 4× faster than a broadcast one, same numbers
-    np.divide(rt, den_x[0, 0] if b.uniform_dx else den_x, out=rt)
-    gx = _scratch("gx", (h, b.nx), np.float32)
-    np.multiply(rt[1:-1], 2.0, out=gx)
-    np.add(rt[:-2], gx, out=gx)
-    np.add(gx, rt[2:], out=gx)
-    np.divide(gx, np.float32(-4.0), out=gx)
-    dzy = _scratch("dzy", (h, b.nx + 2), np.float32)
-    np.subtract(zp[:-2], zp[2:], out=dzy)
-    gy = _scratch("gy", (h, b.nx), np.float32)
-    np.multiply(dzy[:, 1:-1], 2.0, out=gy)
-    np.add(dzy[:, :-2], gy, out=gy)
-    np.add(gy, dzy[:, 2:], out=gy)
-    np.divide(gy, den_y[0, 0] if b.uniform_dy else den_y, out=gy)
-    centre = zp[1:-1, 1:-1]
-    if np.isnan(np.add.reduce(centre, axis=None)):  # a NaN centre (rare): one sum tells
-        centre_nan = _scratch("mask", (h, b.nx), np.bool_)
-        np.isnan(centre, out=centre_nan)
-        np.copyto(gx, _NAN32, where=centre_nan)
-        np.copyto(gy, _NAN32, where=centre_nan)
+    gx, gy = _scratch("gx", (h, b.nx), np.float32), _scratch("gy", (h, b.nx), np.float32)
+    nb.neg_gradient(zp, den_x, den_y, rt, gx, gy)
     _fix_corners(b, zp, r0, r1, gx, gy)
     return gx, gy
 
 
-def _hypot(gx: F32, gy: F32, out: F32) -> None:
-    """``np.hypot`` of float32 as glibc's ``hypotf``: ``(float) sqrt((double) x² + (double) y²)``.
-
-    Half the cost of numpy's scalar loop, same bits (tests); an infinite component (where
-    ``hypot(inf, nan) = inf``) falls back to ``np.hypot``.
-    """
-    x = _scratch("x64", gx.shape, np.float64)
-    y = _scratch("y64", gx.shape, np.float64)
-    np.copyto(x, gx)
-    np.copyto(y, gy)
-    np.multiply(x, x, out=x)
-    np.multiply(y, y, out=y)
-    np.add(x, y, out=x)
-    total = np.add.reduce(x, axis=None)
-    if not np.isfinite(total) and (np.isinf(total) or np.isinf(gx).any() or np.isinf(gy).any()):
-        np.hypot(gx, gy, out=out)  # an infinite component (or an overflowing sum)
-        return
-    np.sqrt(x, out=x)
-    np.copyto(out, x, casting="same_kind")
-
-
 def _slope_aspect_strip(ngx: F32, ngy: F32, slope: F32, aspect: F32) -> None:
-    """Slope (degrees) and aspect (degrees from north, NaN where flat) from −∇z of a strip."""
+    """Slope (degrees) and aspect (degrees from north, NaN where flat) from −∇z of a strip.
+
+    |∇z| as glibc's ``hypotf`` (``np.hypot``'s float32 loop), numpy's float32 arctan and
+    arctan2, then degrees and [0, 360) as ``kernels.terrain`` (``fused_nb``)."""
     flat = _scratch("flat", ngx.shape, np.bool_)
-    _hypot(ngx, ngy, slope)
-    np.equal(slope, 0, out=flat)  # |∇z| = 0 exactly where gx = gy = 0 (no underflow in f64)
+    nb.hypot_flat(ngx, ngy, slope, flat)
     np.arctan(slope, out=slope)
-    np.multiply(slope, DEGREES, out=slope)
     np.arctan2(ngx, ngy, out=aspect)
-    np.multiply(aspect, DEGREES, out=aspect)
-    # where(az < 0, az + 360, az), then where(az >= 360, az − 360, az) without a masked
-    # loop: az − (0 − 360·m) and az − 360·m, since x − (+0) is x bit for bit (also −0).
-    mask = _scratch("mask", ngx.shape, np.bool_)
-    shift = _scratch("shift", ngx.shape, np.float32)
-    np.less(aspect, 0, out=mask)
-    np.multiply(mask, _DEG360, out=shift)
-    np.subtract(np.float32(0.0), shift, out=shift)
-    np.subtract(aspect, shift, out=aspect)
-    np.greater_equal(aspect, 360.0, out=mask)
-    np.multiply(mask, _DEG360, out=shift)
-    np.subtract(aspect, shift, out=aspect)
-    if flat.any():
-        np.copyto(aspect, _NAN32, where=flat)
+    nb.slope_aspect_degrees(slope, aspect, flat, DEGREES)
 
 
 def terrain_into(
@@ -324,56 +287,6 @@ def _rows(x: Param, r0: int, r1: int) -> Param:
     return x[r0:r1] if isinstance(x, np.ndarray) and x.ndim == 2 else x
 
 
-def _valid_strip(slope: F32, depth: Param, tau_star: Param) -> Bool:
-    """Valid cells: finite slope, depth and (per-cell) τ*, as ``fields.hazard.scenario_masks``."""
-    valid, tmp = _scratch("valid", slope.shape, np.bool_), _scratch("tmp", slope.shape, np.bool_)
-    np.isfinite(slope, out=valid)
-    for x in (depth, tau_star) if np.ndim(tau_star) else (depth,):
-        np.isfinite(x, out=tmp)
-        np.logical_and(valid, tmp, out=valid)
-    return valid
-
-
-def _stress_strip(
-    slope: F32, depth: F32, p: ScenarioParams, tau_star: Param, out: ScenarioArrays, rows: slice
-) -> None:
-    """Eq. 13 τ, τ/τ* and h of one strip, as ``kernels.stress`` computes them."""
-    half_rho_g = np.float32(0.5) * np.float32(p.density_kg_m3) * np.float32(G_M_S2)
-    sin2a = cos_a = _scratch("trig_fn", slope.shape, np.float32)
-    np.multiply(slope, np.float32(2.0), out=sin2a)
-    np.multiply(sin2a, RADIANS, out=sin2a)
-    np.sin(sin2a, out=sin2a)
-    tau = out.shear_stress[rows]
-    np.multiply(depth, half_rho_g, out=tau)
-    np.multiply(tau, sin2a, out=tau)
-    star = np.asarray(tau_star, np.float32)
-    np.divide(tau, star, out=out.stress_ratio[rows])
-    np.multiply(slope, RADIANS, out=cos_a)
-    np.cos(cos_a, out=cos_a)
-    np.multiply(depth, cos_a, out=out.slab_thickness[rows])
-
-
-def _flags_strip(
-    slope: F32, invalid: Bool, p: ScenarioParams, tau_star: Param, out: ScenarioArrays, rows: slice
-) -> None:
-    """W, T (uint8 flag, 255 where not valid) and F of one strip, as ``kernels.connectivity``."""
-    domain, flat, trig = out.domain[rows], out.flat[rows], _scratch("trig", slope.shape, np.bool_)
-    with np.errstate(invalid="ignore"):
-        np.greater_equal(out.snow_depth[rows], p.min_depth_m, out=domain)
-        np.greater(out.shear_stress[rows], tau_star, out=trig)
-        np.less(slope, p.flat_slope_max_deg, out=flat)
-    np.logical_and(domain, trig, out=trig)
-    np.logical_and(flat, domain, out=flat)
-    np.greater(flat, trig, out=flat)  # F ∧ ¬T
-    _flag(trig, invalid, out.triggerable[rows])
-
-
-def _flag(mask: Bool, invalid: Bool, out: U8) -> None:
-    """``out`` = 1 where ``mask``, 0 elsewhere, 255 where ``invalid`` (``mask`` ⊆ valid)."""
-    np.multiply(invalid.view(np.uint8), np.uint8(NODATA_U8), out=out)
-    np.bitwise_or(out, mask.view(np.uint8), out=out)
-
-
 def scenario_into(
     slope_deg: F32,
     depth_m: Param,
@@ -389,21 +302,28 @@ def scenario_into(
     vertical depth h_∥ (m), a float or per cell; ``out``: from :func:`allocate_scenario`.
     """
     ny, nx = slope_deg.shape
-    tau_star_all = params.tau_star_pa
+    tau_all = params.tau_star_pa
+    half_rho_g = np.float32(0.5) * np.float32(params.density_kg_m3) * np.float32(G_M_S2)
+    scalar_tau = np.ndim(tau_all) == 0
+    tau_cmp = nb.compare_value(tau_all) if scalar_tau else math.nan
+    limits = (nb.compare_value(params.min_depth_m), nb.compare_value(params.flat_slope_max_deg))
+    thresholds = (*limits, tau_cmp, half_rho_g)
+    scalar_depth = np.float32(depth_m) if np.ndim(depth_m) == 0 else None
 
     def strip(r0: int, r1: int) -> None:
         rows = slice(r0, r1)
         slope = slope_deg[rows]
-        tau_star = _rows(tau_star_all, r0, r1)
-        depth_in = np.asarray(_rows(depth_m, r0, r1), np.float32)
-        invalid = _valid_strip(slope, depth_in, tau_star)
-        np.logical_not(invalid, out=invalid)
-        depth = out.snow_depth[rows]
-        np.copyto(depth, depth_in)
-        if invalid.any():
-            np.copyto(depth, _NAN32, where=invalid)
-        _stress_strip(slope, depth, params, tau_star, out, rows)
-        _flags_strip(slope, invalid, params, tau_star, out, rows)
+        depth = scalar_depth if scalar_depth is not None else _rows(depth_m, r0, r1)
+        tau = np.float32(tau_all) if scalar_tau else _rows(tau_all, r0, r1)
+        sin2a = _scratch("sin2a", slope.shape, np.float32)
+        cos_a = _scratch("cos_a", slope.shape, np.float32)
+        nb.trig_arguments(slope, RADIANS, sin2a, cos_a)
+        np.sin(sin2a, out=sin2a)
+        np.cos(cos_a, out=cos_a)
+        arrays = (out.snow_depth, out.slab_thickness, out.shear_stress, out.stress_ratio)
+        flags = (out.triggerable, out.domain, out.flat)
+        outs: Any = tuple(x[rows] for x in (*arrays, *flags))
+        nb.scenario_cells(slope, depth, tau, thresholds, sin2a, cos_a, outs)
 
     run_strips(strip, ny, nx, threads)
 
@@ -427,25 +347,16 @@ def classes_into(
     """
     ny, nx = s.triggerable.shape
 
+    labels, hit = connected if isinstance(connected, tuple) else (connected, _MASK_HIT)
+
     def strip(r0: int, r1: int) -> None:
         rows = slice(r0, r1)
-        flag, hazard = s.triggerable[rows], hazard_out[rows]
-        rem = _scratch("remote", flag.shape, np.bool_)
-        if isinstance(connected, tuple):
-            np.take(connected[1], connected[0][rows], out=rem)
-        else:
-            np.copyto(rem, connected[rows])
-        np.logical_and(s.flat[rows], rem, out=rem)
-        invalid = _scratch("invalid", flag.shape, np.bool_)
-        np.equal(flag, NODATA_U8, out=invalid)
-        _flag(rem, invalid, remote_out[rows])
-        trig = _scratch("trig", flag.shape, np.bool_)
-        np.equal(flag, 1, out=trig)
-        np.add(s.domain[rows].view(np.uint8), rem.view(np.uint8), out=hazard)
-        np.add(hazard, trig.view(np.uint8), out=hazard)
-        np.add(hazard, trig.view(np.uint8), out=hazard)
-        np.multiply(invalid.view(np.uint8), np.uint8(NODATA_U8), out=rem.view(np.uint8))
-        np.bitwise_or(hazard, rem.view(np.uint8), out=hazard)
+        lab = labels[rows]
+        lab = lab.view(np.uint8) if lab.dtype == np.bool_ else lab
+        flag = s.triggerable[rows]
+        nb.class_cells(
+            flag, s.domain[rows], s.flat[rows], lab, hit, remote_out[rows], hazard_out[rows]
+        )
 
     run_strips(strip, ny, nx, threads)
 
@@ -464,7 +375,7 @@ class Components:
         hit = np.zeros(self.n + 1, dtype=bool)
 
         def strip(r0: int, r1: int) -> None:
-            hit[self.labels[r0:r1][s.triggerable[r0:r1] == 1]] = True
+            nb.mark_hits(self.labels[r0:r1], s.triggerable[r0:r1], hit)
 
         ny, nx = self.labels.shape
         run_strips(strip, ny, nx, threads=1)
@@ -478,6 +389,7 @@ def label_components(
     previous: Components | None = None,
     *,
     copy_domain: bool = True,
+    reuse_labels: bool = False,
 ) -> tuple[Components, Bool]:
     """Components of W (``scipy.ndimage.label``) and which of them hold a T cell.
 
@@ -485,7 +397,8 @@ def label_components(
     :func:`classes_into` to look up strip by strip (no full-grid int64 copy of the labels).
     ``previous`` (another scenario's) is reused when its W is this W (uniform depths above
     the minimum all give W = the valid cells; labelling is most of a scenario's cost).
-    ``copy_domain=False``: they keep ``s.domain``, not a copy (1 B/cell)."""
+    ``copy_domain=False``: they keep ``s.domain``, not a copy (1 B/cell);
+    ``reuse_labels=True``: a ``previous`` not reused gives its label grid (no fresh pages)."""
     from scipy import ndimage  # lazy: scipy costs ~0.2 s to import
 
     from hazardmap.kernels.connectivity import structure
@@ -493,7 +406,9 @@ def label_components(
     same = previous is not None and previous.connectivity == connectivity
     if previous is not None and same and np.array_equal(previous.domain, s.domain):
         return previous, previous.hits(s)
-    labels = np.empty(s.domain.shape, np.int32)
+    labels = previous.labels if previous is not None and reuse_labels else None
+    if labels is None or labels.shape != s.domain.shape:
+        labels = np.empty(s.domain.shape, np.int32)
     st = structure(8 if connectivity == 8 else 4)
     n = int(ndimage.label(s.domain, structure=st, output=labels))
     comp = Components(s.domain.copy() if copy_domain else s.domain, connectivity, labels, n)

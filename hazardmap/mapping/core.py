@@ -25,7 +25,8 @@ from hazardmap.fields.hazard import ConnectivityParams, layer_attrs, scenario_da
 from hazardmap.fields.layers import CATEGORICAL, STANDARD_LAYERS, cf_attrs
 from hazardmap.fields.probability import trigger_probability_field
 from hazardmap.fields.runout import RunoutParams, runout_dataset  # issue 16
-from hazardmap.io.dem import check_dem_values
+from hazardmap.io.band import ValueStats
+from hazardmap.io.dem import check_dem_shape, check_dem_stats
 from hazardmap.io.depth import check_depth_values, depth_array
 from hazardmap.kernels import fused as kfused
 from hazardmap.kernels.extent import ExtentSpec
@@ -36,9 +37,18 @@ from hazardmap.workflow import WindSpec
 log = logging.getLogger(__name__)
 
 
+def check_dem_array(values: npt.NDArray[np.floating[Any]], source: str) -> None:
+    """``io.dem.check_dem_values`` (no range check) with the count and range of the finite
+    values from one compiled pass in threads, not a compressed copy (issue 13)."""
+    check_dem_shape((int(values.shape[0]), int(values.shape[1])), source)
+    n, lo, hi = kfused.finite_range(values)
+    stats = replace(ValueStats.empty(), n_valid=n, lo=lo, hi=hi) if n else ValueStats.empty()
+    check_dem_stats(stats, source, check_range=False)
+
+
 def terrain_dataset(dem: xr.DataArray, sizes: CellSizes) -> xr.Dataset:
     """Elevation, slope and aspect of a DEM (once per run; in memory: the fused kernel)."""
-    elevation = dem.astype(np.float32)
+    elevation = dem.astype(np.float32, copy=False)  # issue 13: a float32 DEM is not copied
     elevation.attrs = cf_attrs("elevation")
     if is_lazy(dem):
         slope, aspect = ft.slope_aspect(dem, sizes)
@@ -98,6 +108,8 @@ class _Run:
     with_extent: bool = False
     runout: RunoutParams | None = None  # issue 16: runout + exposure layers when set
     components: list[kfused.Components] = field(default_factory=list)
+    #: issue 13: W and F grids of finished scenarios, for the next one (no fresh pages)
+    spare: list[npt.NDArray[np.bool_]] = field(default_factory=list)
     stacks: dict[str, npt.NDArray[Any]] = field(default_factory=dict)
 
 
@@ -143,11 +155,29 @@ def _fusable(inp: ScenarioInput, run: _Run) -> bool:
 
 
 def _outputs(run: _Run, k: int, shape: tuple[int, int]) -> tuple[kfused.ScenarioArrays, Any, Any]:
-    if not run.stacks:
-        return kfused.allocate_scenario(shape), np.empty(shape, np.uint8), np.empty(shape, "u1")
-    a, b, c, d, e, remote, hazard = (run.stacks[n][k] for n in STANDARD_LAYERS)
-    domain, flat = np.empty(shape, bool), np.empty(shape, bool)
+    """Scenario k's layers (in the stacks if there are), W and F from the spare grids."""
+    domain, flat = (run.spare.pop() if run.spare else np.empty(shape, bool) for _ in range(2))
+    if run.stacks:
+        a, b, c, d, e, remote, hazard = (run.stacks[n][k] for n in STANDARD_LAYERS)
+    else:
+        a, b, c, d = (np.empty(shape, np.float32) for _ in range(4))
+        e, remote, hazard = (np.empty(shape, np.uint8) for _ in range(3))
     return kfused.ScenarioArrays(a, b, c, d, e, domain, flat), remote, hazard
+
+
+def _components(run: _Run, out: kfused.ScenarioArrays) -> tuple[kfused.Components, Any]:
+    """W's components (the previous scenario's if its W is this W); unused W grids to spare."""
+    previous = next(iter(run.components), None)
+    comp, hit = kfused.label_components(
+        out, run.params.connectivity, previous, copy_domain=False, reuse_labels=True
+    )
+    if comp is previous:
+        run.spare.append(out.domain)
+    else:
+        if previous is not None:
+            run.spare.append(previous.domain)
+        run.components[:] = [comp]
+    return comp, hit
 
 
 def _fused_layers(
@@ -164,9 +194,9 @@ def _fused_layers(
     s_deg = np.asarray(run.terrain["slope"].values)
     out, remote, hazard = _outputs(run, k, s_deg.shape)
     kfused.scenario_into(s_deg, depth, params, out)
-    comp, hit = kfused.label_components(out, p.connectivity, next(iter(run.components), None))
-    run.components[:] = [comp]
+    comp, hit = _components(run, out)
     kfused.classes_into(out, (comp.labels, hit), remote, hazard)
+    run.spare.append(out.flat)
     arrays = [*(getattr(out, f) for f in STANDARD_LAYERS[:5]), remote, hazard]
     data = {
         n: (("y", "x"), a, layer_attrs(n)) for n, a in zip(STANDARD_LAYERS, arrays, strict=True)
@@ -270,7 +300,7 @@ def map_hazard(
         raise InputDataError("no scenarios: give at least one depth")
     crs = grid_crs(dem)
     if not is_lazy(dem):
-        check_dem_values(np.asarray(dem.values), "array passed to map_hazard", check_range=False)
+        check_dem_array(np.asarray(dem.values), "array passed to map_hazard")
     inputs = {name: _as_input(v) for name, v in depths.items()}
     run = _make_run(
         dem, inputs, density_kg_m3, tau_star_pa, connectivity, layers, forest, roughness, runout
