@@ -110,6 +110,9 @@ class _Run:
     components: list[kfused.Components] = field(default_factory=list)
     #: issue 13: W and F grids of finished scenarios, for the next one (no fresh pages)
     spare: list[npt.NDArray[np.bool_]] = field(default_factory=list)
+    #: issue 13: the call's only scenario: its W and F live in its class and remote grids
+    #: until :func:`kfused.classes_into` overwrites them cell by cell (2 B/cell fewer pages)
+    single: bool = False
     stacks: dict[str, npt.NDArray[Any]] = field(default_factory=dict)
 
 
@@ -155,13 +158,17 @@ def _fusable(inp: ScenarioInput, run: _Run) -> bool:
 
 
 def _outputs(run: _Run, k: int, shape: tuple[int, int]) -> tuple[kfused.ScenarioArrays, Any, Any]:
-    """Scenario k's layers (in the stacks if there are), W and F from the spare grids."""
-    domain, flat = (run.spare.pop() if run.spare else np.empty(shape, bool) for _ in range(2))
+    """Scenario k's layers (in the stacks if there are), W and F from the spare grids (a
+    single scenario: in its hazard and remote grids)."""
     if run.stacks:
         a, b, c, d, e, remote, hazard = (run.stacks[n][k] for n in STANDARD_LAYERS)
     else:
         a, b, c, d = (np.empty(shape, np.float32) for _ in range(4))
         e, remote, hazard = (np.empty(shape, np.uint8) for _ in range(3))
+    if run.single:
+        domain, flat = hazard.view(np.bool_), remote.view(np.bool_)
+    else:
+        domain, flat = (run.spare.pop() if run.spare else np.empty(shape, bool) for _ in range(2))
     return kfused.ScenarioArrays(a, b, c, d, e, domain, flat), remote, hazard
 
 
@@ -171,6 +178,8 @@ def _components(run: _Run, out: kfused.ScenarioArrays) -> tuple[kfused.Component
     comp, hit = kfused.label_components(
         out, run.params.connectivity, previous, copy_domain=False, reuse_labels=True
     )
+    if run.single:  # W is overwritten by the classes: nothing to keep
+        return comp, hit
     if comp is previous:
         run.spare.append(out.domain)
     else:
@@ -196,7 +205,8 @@ def _fused_layers(
     kfused.scenario_into(s_deg, depth, params, out)
     comp, hit = _components(run, out)
     kfused.classes_into(out, (comp.labels, hit), remote, hazard)
-    run.spare.append(out.flat)
+    if not run.single:
+        run.spare.append(out.flat)
     arrays = [*(getattr(out, f) for f in STANDARD_LAYERS[:5]), remote, hazard]
     data = {
         n: (("y", "x"), a, layer_attrs(n)) for n, a in zip(STANDARD_LAYERS, arrays, strict=True)
@@ -346,6 +356,7 @@ def _make_run(
         roughness,
         _any_extent(inputs, forest, roughness),
         runout,
+        single=len(inputs) == 1,
     )
     for inp in inputs.values():
         if inp.wind is not None:
