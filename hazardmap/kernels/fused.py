@@ -2,15 +2,16 @@
 
 Bit-identical to the one-quantity kernels (``kernels.terrain``, ``kernels.stress``,
 ``kernels.connectivity``, ``kernels.classification``, as ``fields.hazard`` chains them):
-each strip of a few rows runs the same float32 operations in the same order — numpy ufuncs
-with ``out=`` into the caller's preallocated arrays or per-thread scratch buffers, or
-cheaper operations proven to give the same bits (``degrees`` is one multiplication by
-float32 180/π; glibc's ``hypotf`` is a float64 sqrt; ``where`` is exact arithmetic). No
-full-grid temporaries, no ``astype`` copies; strips run in a thread pool (numpy releases the
-GIL). The terrain is computed once; each scenario reruns :func:`scenario_into`, the labels
-of W (:func:`label_components`, scipy) and :func:`classes_into`. Only NaN's sign bit may
-differ (NaN is nodata either way). numpy, not numba: numpy's float32 trigonometry runs
-AVX-512 loops (~0.5 ns a value), numba scalar libm (~13 ns, other last bits). A block may
+each strip of a few rows runs the same float32 operations in the same order, written into
+the caller's preallocated arrays or per-thread scratch buffers. The arithmetic of a strip is
+one compiled pass (:mod:`hazardmap.kernels.fused_nb`, numba, no fast-math: + − × ÷ and the
+float64 square root of glibc's ``hypotf`` give numpy's bits); the transcendental functions
+stay numpy's float32 ufuncs (arctan, arctan2, sin, cos: AVX-512 loops, ~0.5 ns a value,
+where numba's libm calls cost ~13 ns and differ in the last bits). No full-grid
+temporaries, no ``astype`` copies; strips run in a thread pool (numpy and the compiled
+kernels release the GIL). The terrain is computed once; each scenario reruns
+:func:`scenario_into`, the labels of W (:func:`label_components`, scipy) and
+:func:`classes_into`. Only NaN's sign bit may differ (NaN is nodata either way). A block may
 carry a one-cell halo on any side (:class:`Halo`); a side without one is the grid's edge,
 extrapolated as ``gdaldem -compute_edges`` (``terrain.horn_gradient_padded``).
 """
