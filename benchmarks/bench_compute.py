@@ -42,6 +42,7 @@ def child(tree: Path, dem: Path, extra_env: dict[str, str]) -> dict[str, Any]:
         text=True,
         env=env,
         check=True,
+        cwd=tree,  # ``python -c`` puts the working directory first on sys.path
     )
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     out: dict[str, Any] = json.loads(p.stdout)
@@ -49,6 +50,17 @@ def child(tree: Path, dem: Path, extra_env: dict[str, str]) -> dict[str, Any]:
     out["sys_s"] = after.ru_stime - before.ru_stime
     out["minflt"] = after.ru_minflt - before.ru_minflt
     return out
+
+
+def check_tree(tree: Path, extra_env: dict[str, str]) -> None:
+    """The children of ``tree`` import its hazardmap (not the editable install's)."""
+    env = {**os.environ, **extra_env, "PYTHONPATH": str(tree)}
+    code = "import hazardmap; print(hazardmap.__file__)"
+    p = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tree
+    )
+    if not Path(p.stdout.strip()).resolve().is_relative_to(tree.resolve()):
+        raise SystemExit(f"{tree}: the children would import {p.stdout.strip()}")
 
 
 def gdaldem(dem: Path, work: Path) -> float:
@@ -87,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     extra_env = dict(e.split("=", 1) for e in args.env)
     trees = {"base": args.base.resolve(), "this": REPO}
+    for tree in trees.values():
+        check_tree(tree, extra_env)
     with tempfile.TemporaryDirectory(prefix="hazardmap-compute-") as tmp:
         work = Path(tmp)
         dem = args.dem or write_dem(work / "dem.tif", args.size)
