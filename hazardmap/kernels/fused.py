@@ -97,6 +97,7 @@ def finite_range(
     """Count, minimum and maximum of the finite values of a grid (``0, inf, −inf`` if none):
     ``io.band.ValueStats.of_values`` without its compressed copy of the values."""
     parts: list[tuple[int, float, float]] = []
+    values = _compilable(values, np.float64)
 
     def strip(r0: int, r1: int) -> None:
         parts.append(nb.finite_range(values[r0:r1]))
@@ -288,6 +289,18 @@ def _rows(x: Param, r0: int, r1: int) -> Param:
     return x[r0:r1] if isinstance(x, np.ndarray) and x.ndim == 2 else x
 
 
+def _compilable(x: npt.NDArray[Any], dtype: type[np.floating]) -> npt.NDArray[Any]:
+    """``x`` if the compiled kernels take its dtype (native float32/float64), else cast to
+    ``dtype`` (big-endian, float16, integers: what the numpy strips cast them to)."""
+    ok = x.dtype in (np.float32, np.float64) and x.dtype.isnative
+    return x if ok else np.asarray(x, dtype)
+
+
+def _cells(x: Param, shape: tuple[int, int], dtype: type[np.floating]) -> Any:
+    """A per-cell parameter of a strip as the compiled kernel takes it (2-D, broadcast)."""
+    return _compilable(np.broadcast_to(x, shape), dtype)
+
+
 def scenario_into(
     slope_deg: F32,
     depth_m: Param,
@@ -314,8 +327,13 @@ def scenario_into(
     def strip(r0: int, r1: int) -> None:
         rows = slice(r0, r1)
         slope = slope_deg[rows]
-        depth = scalar_depth if scalar_depth is not None else _rows(depth_m, r0, r1)
-        tau = np.float32(tau_all) if scalar_tau else _rows(tau_all, r0, r1)
+        shape = (r1 - r0, nx)
+        depth = scalar_depth
+        if depth is None:
+            depth = _cells(_rows(depth_m, r0, r1), shape, np.float32)
+        tau = (
+            np.float32(tau_all) if scalar_tau else _cells(_rows(tau_all, r0, r1), shape, np.float64)
+        )
         sin2a = _scratch("sin2a", slope.shape, np.float32)
         cos_a = _scratch("cos_a", slope.shape, np.float32)
         nb.trig_arguments(slope, RADIANS, sin2a, cos_a)

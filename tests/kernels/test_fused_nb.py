@@ -78,3 +78,41 @@ def test_finite_range__as_value_stats(dtype: type[np.floating]) -> None:
     nan = np.full((40, 30), np.nan, dtype)
     empty = ValueStats.of_values(nan)
     assert fused.finite_range(nan) == (empty.n_valid, empty.lo, empty.hi)
+
+
+def test_scenario_into__any_array_dtype_as_native_float32() -> None:
+    """Big-endian, float64, float16 and row-broadcast inputs (numba takes only native floats):
+    the numbers of the same values given as native float32 depths and float64 τ*."""
+    rng = np.random.default_rng(6)
+    slope = rng.uniform(0.0, 60.0, (30, 17)).astype(np.float32)
+    depth = rng.uniform(0.0, 0.9, slope.shape)
+    depth[3, 3] = np.nan
+    tau = rng.uniform(300.0, 700.0, slope.shape).astype(np.float16)
+
+    def run(d: object, t: object) -> fused.ScenarioArrays:
+        out = fused.allocate_scenario(slope.shape)
+        fused.scenario_into(slope, d, fused.ScenarioParams(300.0, t), out, threads=2)  # type: ignore[arg-type]
+        return out
+
+    want = run(depth.astype(np.float32), tau.astype(np.float64))
+    for d, t in ((depth.astype(">f8"), tau), (depth.astype(">f4"), tau.astype(">f8"))):
+        got = run(d, t)
+        for name in ("snow_depth", "slab_thickness", "shear_stress", "stress_ratio"):
+            a, b = getattr(got, name), getattr(want, name)
+            np.testing.assert_array_equal(a.view(np.uint32), b.view(np.uint32), err_msg=name)
+        for name in ("triggerable", "domain", "flat"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+    row = run(depth[0].astype(np.float32), 480.0)  # one row of depths for every row
+    full = run(np.repeat(depth[:1].astype(np.float32), slope.shape[0], axis=0), 480.0)
+    np.testing.assert_array_equal(
+        row.shear_stress.view(np.uint32), full.shear_stress.view(np.uint32)
+    )
+
+
+def test_finite_range__integer_and_big_endian_grids() -> None:
+    z = np.arange(600, dtype=np.int16).reshape(20, 30)
+    assert fused.finite_range(z) == (600, 0.0, 599.0)
+    zb = (z.astype(np.float64) - 7.5).astype(">f8")
+    zb[0, 0] = np.nan
+    ref = ValueStats.of_values(zb)
+    assert fused.finite_range(zb) == (ref.n_valid, ref.lo, ref.hi)
