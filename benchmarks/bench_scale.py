@@ -27,7 +27,7 @@ ratio is not comparable with the target (flagged in the table).
 
 Children run ``python -m hazardmap.cli`` with this checkout first on ``PYTHONPATH``.
 
-Usage: ``python benchmarks/bench_scale.py [--quick] [--size 8192] [--repeats 3] [--only ROW]
+Usage: ``python benchmarks/bench_scale.py [--quick] [--size 8192] [--repeats 3] [--only ROW ...]
 [--workdir DIR] [--keep] [--results PATH] [--unstreamed]``; ``--unstreamed`` also runs the
 full job without issue 13's streamed write (details of rows ``full`` and ``rss``). Prints a
 markdown table and writes ``results/scale.json`` and ``scale.md`` (``--quick``:
@@ -266,12 +266,12 @@ class Samples:
     unstreamed: list[Run] = field(default_factory=list)  # issue 13, --unstreamed
 
 
-def _wants(only: str | None, *rows: str) -> bool:
-    return only is None or only in rows
+def _wants(only: list[str] | None, *rows: str) -> bool:
+    return only is None or any(r in rows for r in only)
 
 
 def measure(
-    dem: Path, work: Path, repeats: int, only: str | None, unstreamed: bool = False
+    dem: Path, work: Path, repeats: int, only: list[str] | None, unstreamed: bool = False
 ) -> Samples:
     """Run every measurement ``repeats`` times, each next to a gdaldem run (``unstreamed``:
     the full job also without the streamed write, next to it)."""
@@ -490,7 +490,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--size", type=int, default=None, help="DEM side (cells; default 8192)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--workdir", type=Path, default=None, help="default: a temporary dir")
-    ap.add_argument("--only", choices=ROWS, default=None, help="run one row")
+    ap.add_argument("--only", choices=ROWS, nargs="+", default=None, help="run these rows")
     ap.add_argument("--keep", action="store_true", help="keep the work directory")
     ap.add_argument("--results", type=Path, default=None)
     ap.add_argument(
@@ -507,10 +507,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"DEM {size}² written in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
         samples = measure(dem, work, args.repeats, args.only, args.unstreamed)
         rows = time_rows(samples, size, args.quick)
-        if samples.full and args.only in (None, "nc_bytes", "tif_bytes"):
+        if samples.full and _wants(args.only, "nc_bytes", "tif_bytes"):
             rows += bytes_rows(work / "out_full", work)
         if args.only is not None:
-            rows = [r for r in rows if r.row == args.only]
+            rows = [r for r in rows if r.row in args.only]
     finally:
         if args.keep:
             print(f"work directory kept: {work}", file=sys.stderr)

@@ -47,6 +47,7 @@ from hazardmap.io.strips import GeotiffRows, NetcdfRows
 from hazardmap.kernels import fused as kfused
 from hazardmap.kernels.fused_shade import hillshade_into
 from hazardmap.mapping import ScenarioInput, map_hazard
+from hazardmap.mapping.coords import finite_sum_count_max
 from hazardmap.mapping.core import depth_on_grid
 from hazardmap.progress import step
 from hazardmap.statistics import (
@@ -125,14 +126,10 @@ class _Scenario:
     def add_depth(self, depth: npt.NDArray[np.float32]) -> None:
         """Mean and maximum as ``mapping.coords._mean_max`` sums them (512-row strips)."""
         for r in range(0, depth.shape[0], 512):
-            part = depth[r : r + 512]
-            finite = np.isfinite(part)
-            n = int(np.count_nonzero(finite))
-            if n:
-                values = part[finite]
-                self.depth_sum += float(values.sum(dtype=np.float64))
-                self.depth_count += n
-                self.depth_max = max(self.depth_max, float(values.max()))
+            t, n, m = finite_sum_count_max(depth[r : r + 512])
+            self.depth_sum += t
+            self.depth_count += n
+            self.depth_max = max(self.depth_max, m)
 
     @property
     def mean_max(self) -> tuple[float, float]:

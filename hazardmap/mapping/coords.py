@@ -129,18 +129,23 @@ def _depth_stats(depth: xr.DataArray) -> dict[str, _Coord]:
 _STRIP_ROWS = 512
 
 
+def finite_sum_count_max(part: npt.NDArray[np.floating[Any]]) -> tuple[float, int, float]:
+    """Sum (float64), count and maximum of the finite cells of ``part`` (0, 0, −inf if none).
+    A part with no NaN is summed in place, without copying its values out (same bits)."""
+    finite = np.isfinite(part)
+    n = int(np.count_nonzero(finite))
+    if not n:
+        return 0.0, 0, -np.inf
+    values = part if n == part.size else part[finite]
+    return float(values.sum(dtype=np.float64)), n, float(values.max())
+
+
 def _mean_max(grid: npt.NDArray[np.floating[Any]]) -> tuple[float, float]:
     """NaN-skipping mean and maximum of a grid (NaN, NaN when no cell is finite)."""
     total, count, peak = 0.0, 0, -np.inf
     for r in range(0, grid.shape[0], _STRIP_ROWS):
-        strip = grid[r : r + _STRIP_ROWS]
-        finite = np.isfinite(strip)
-        n = int(np.count_nonzero(finite))
-        if n:
-            values = strip[finite]
-            total += float(values.sum(dtype=np.float64))
-            count += n
-            peak = max(peak, float(values.max()))
+        t, n, m = finite_sum_count_max(grid[r : r + _STRIP_ROWS])
+        total, count, peak = total + t, count + n, max(peak, m)
     return (total / count, peak) if count else (float("nan"), float("nan"))
 
 
