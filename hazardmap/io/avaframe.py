@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import logging
 import re
+import shutil
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -126,25 +127,64 @@ def release_thickness(one: xr.Dataset) -> npt.NDArray[np.float32]:
     return np.where(trig & np.isfinite(h), h, np.float32(0.0)).astype(np.float32)
 
 
-def hand_off_grid(ds: xr.Dataset, one: xr.Dataset, mesh_m: float | None) -> HandOffGrid:
-    """DEM (bilinear) and release thickness (nearest) at the round cell size."""
+@dataclass
+class HandOffDem:
+    """The hand-off DEM at the round cell size: the same for every scenario of a run, so
+    it is resampled once and its ``dem.asc`` written once, then copied (issue 13)."""
+
+    elevation: npt.NDArray[np.float32]
+    transform: Affine
+    cell_m: float
+    source_cell_m: float
+    asc: Path | None = None  #: the first ``dem.asc`` written from it (``.prj`` beside it)
+
+
+def hand_off_dem(ds: xr.Dataset, mesh_m: float | None) -> HandOffDem:
+    """The run's DEM (bilinear) at the round cell size of :func:`mesh_cell_size`."""
     transform = check_grid(ds)
     elev = np.asarray(ds["elevation"].values, dtype=np.float32)
-    thickness = release_thickness(one)
     src_cell = abs(transform.a)
     cell = mesh_cell_size(src_cell, mesh_m)
     shape, dst = mesh_grid(elev.shape, transform, cell)
     if dst == transform:
-        return HandOffGrid(elev, thickness, transform, src_cell, src_cell)
-    src = (transform, grid_crs(ds))
+        return HandOffDem(elev, transform, src_cell, src_cell)
+    bilinear = rasterio.warp.Resampling.bilinear
+    return HandOffDem(
+        resample(elev, (transform, grid_crs(ds)), (shape, dst), bilinear), dst, cell, src_cell
+    )
+
+
+def hand_off_grid(
+    ds: xr.Dataset, one: xr.Dataset, mesh_m: float | None, dem: HandOffDem | None = None
+) -> HandOffGrid:
+    """DEM (bilinear; ``dem`` if given) and release thickness (nearest) at the round cell
+    size."""
+    dem = dem or hand_off_dem(ds, mesh_m)
+    thickness = release_thickness(one)
+    transform = check_grid(ds)
+    if dem.transform == transform:
+        return HandOffGrid(dem.elevation, thickness, transform, dem.cell_m, dem.source_cell_m)
+    src, dst = (transform, grid_crs(ds)), (dem.elevation.shape, dem.transform)
     near = rasterio.warp.Resampling.nearest
     return HandOffGrid(
-        resample(elev, src, (shape, dst), rasterio.warp.Resampling.bilinear),
-        np.nan_to_num(resample(thickness, src, (shape, dst), near), nan=0.0),
-        dst,
-        cell,
-        src_cell,
+        dem.elevation,
+        np.nan_to_num(resample(thickness, src, dst, near), nan=0.0),
+        dem.transform,
+        dem.cell_m,
+        dem.source_cell_m,
     )
+
+
+def write_dem_asc(dem: HandOffDem, crs: str, path: Path) -> None:
+    """``dem.asc`` + ``dem.prj`` of the hand-off DEM: written the first time, then copied
+    byte for byte (the same file in every scenario's folder)."""
+    if dem.asc is not None and dem.asc.is_file():
+        shutil.copyfile(dem.asc, path)
+        shutil.copyfile(dem.asc.with_suffix(".prj"), path.with_suffix(".prj"))
+        return
+    values = np.where(np.isfinite(dem.elevation), dem.elevation, ASC_NODATA)
+    write_asc(values, dem.transform, crs, path)
+    dem.asc = path
 
 
 def write_avaframe(
@@ -153,6 +193,7 @@ def write_avaframe(
     out_dir: Path,
     release: ReleaseFormat | None = None,
     options: AvaframeOptions | None = None,
+    dem: HandOffDem | None = None,
 ) -> Path | None:
     """Write an AvaFrame com1DFA avalanche directory for one scenario.
 
@@ -165,6 +206,7 @@ def write_avaframe(
             ``"raster"`` (cell thickness, m, an ESRI ASCII grid on the DEM grid); overrides
             ``options.release``.
         options: the ``[output.avaframe]`` options (defaults: :class:`AvaframeOptions`).
+        dem: the run's :func:`hand_off_dem` (shared by the scenarios; default: made here).
 
     Returns:
         The avalanche directory, or None when the scenario has no release zone (skipped,
@@ -180,7 +222,7 @@ def write_avaframe(
     if scenario not in names:
         raise OutputError(f"AvaFrame hand-off: no scenario {scenario!r}; the run has {names}")
     one = ds.sel(scenario=scenario) if "scenario" in ds.dims else ds
-    grid = hand_off_grid(ds, one, opts.mesh_cell_size_m)
+    grid = hand_off_grid(ds, one, opts.mesh_cell_size_m, dem)
     labels, n = release_zones(grid.thickness, grid.elevation, grid.cell_m**2, opts.min_zone_area_m2)
     if n == 0:
         log.warning("AvaFrame hand-off: scenario %s skipped: %s", scenario, skip_reason(opts))
@@ -188,8 +230,9 @@ def write_avaframe(
     ava = make_avalanche_dir(Path(out_dir) / scenario)
     inputs = ava / "Inputs"
     crs = grid_crs(ds).to_wkt()
-    dem = np.where(np.isfinite(grid.elevation), grid.elevation, ASC_NODATA)
-    write_asc(dem, grid.transform, crs, inputs / "dem.asc")
+    if dem is None:
+        dem = HandOffDem(grid.elevation, grid.transform, grid.cell_m, grid.source_cell_m)
+    write_dem_asc(dem, crs, inputs / "dem.asc")
     rho = float(one["density_kg_m3"].values) if "density_kg_m3" in one.coords else None
     write_cfg_override(inputs / "CFGs" / "com1DFACfg.ini", grid.cell_m, rho)
     thickness = np.where(labels > 0, grid.thickness, np.float32(0.0)).astype(np.float32)
@@ -363,8 +406,9 @@ def write_avaframe_all(
     opts = options or AvaframeOptions()
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     status: dict[str, str] = {}
+    dem = hand_off_dem(ds, opts.mesh_cell_size_m)  # once for every scenario (issue 13)
     for scen in (str(s) for s in np.atleast_1d(ds["scenario"].values)):
-        ava = write_avaframe(ds, scen, out_dir, options=opts)
+        ava = write_avaframe(ds, scen, out_dir, options=opts, dem=dem)
         if ava is None:
             status[scen] = "skipped: " + skip_reason(opts)
         else:

@@ -136,11 +136,17 @@ def _label_means(
 def _label_extremes(
     values: npt.NDArray[np.floating], labels: npt.NDArray[np.int32], n: int
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    index = np.arange(1, n + 1)
-    masked = np.where(np.isfinite(values), labels, 0)
-    lo = np.asarray(ndimage.minimum(values, masked, index), dtype=np.float64)
-    hi = np.asarray(ndimage.maximum(values, masked, index), dtype=np.float64)
-    return lo, hi
+    """Minimum and maximum of finite ``values`` per label 1 … n (0 for a label without
+    finite values, as ``ndimage.minimum``/``maximum`` give). Reduced over the zone cells
+    with ``ufunc.at`` (issue 13: ndimage sorts the whole grid, ~15 ms a call here)."""
+    ok = (labels > 0) & np.isfinite(values)
+    lab, vals = labels[ok], values[ok].astype(np.float64)
+    lo, hi = np.full(n + 1, np.inf), np.full(n + 1, -np.inf)
+    np.minimum.at(lo, lab, vals)
+    np.maximum.at(hi, lab, vals)
+    empty = np.bincount(lab, minlength=n + 1) == 0
+    lo[empty] = hi[empty] = 0.0
+    return lo[1:], hi[1:]
 
 
 def scenario_zones(one: xr.Dataset, scenario: str, min_area_m2: float = 0.0) -> Zones:
