@@ -39,6 +39,7 @@ from hazardmap.fields.season import season_geotiff_layers
 from hazardmap.io import geotiff
 from hazardmap.io import netcdf as nc_writer
 from hazardmap.io.avaframe import write_avaframe_all
+from hazardmap.io.geotiff_run import SameLayers, copy_geotiff, run_grid
 from hazardmap.io.jsonfile import write_json
 from hazardmap.io.netcdf import open_result
 from hazardmap.io.netcdf_bands import write_band_views
@@ -75,13 +76,17 @@ def scenario_geotiff_layers(ds: xr.Dataset, which: str = "standard") -> list[str
 
 
 def write_geotiffs(ds: xr.Dataset, stage: Path, which: str = "standard") -> None:
-    """GeoTIFFs: terrain/, <scenario>/ and changes/ (the standard set, or every layer)."""
-    tags = geotiff.run_tags(ds)
+    """GeoTIFFs: terrain/, <scenario>/ and changes/ (the standard set, or every layer).
+
+    The grid is read once (issue 13); a scenario layer equal to the same layer of an
+    earlier scenario (values and attributes) is copied from its file, not encoded again.
+    """
+    tags, grid = geotiff.run_tags(ds), run_grid(ds)
     (stage / "terrain").mkdir(exist_ok=True)
     terrain = (*TERRAIN_LAYERS, "forest_cover") if which == "all" else geotiff_standard("terrain")
     for name in geotiff.geotiff_layers(ds, terrain):
-        geotiff.write_geotiff(ds[name], stage / "terrain" / f"{name}.tif", tags)
-    layers = scenario_geotiff_layers(ds, which)
+        geotiff.write_geotiff(ds[name], stage / "terrain" / f"{name}.tif", tags, grid)
+    layers, same = scenario_geotiff_layers(ds, which), SameLayers()
     for scen in tqdm(
         [str(s) for s in ds["scenario"].values], desc="GeoTIFF", disable=None, leave=False
     ):
@@ -92,18 +97,22 @@ def write_geotiffs(ds: xr.Dataset, stage: Path, which: str = "standard") -> None
         for layer in layers:
             if layer in ("snow_depth_input", "wind_exposure_sx") and no_wind:
                 continue  # only wind scenarios get the wind layers
-            geotiff.write_geotiff(one[layer], sdir / f"{layer}.tif", tags)
+            path, earlier = sdir / f"{layer}.tif", same.earlier(one[layer])
+            if earlier is not None:
+                copy_geotiff(earlier, path)
+                continue
+            geotiff.write_geotiff(one[layer], path, tags, grid)
+            same.remember(one[layer], path)
     if "change" in ds:
         (stage / "changes").mkdir(exist_ok=True)
         for pair in ds["pair"].values:
-            geotiff.write_geotiff(
-                ds["change"].sel(pair=pair), stage / "changes" / f"{pair}.tif", tags
-            )
+            path = stage / "changes" / f"{pair}.tif"
+            geotiff.write_geotiff(ds["change"].sel(pair=pair), path, tags, grid)
     season = season_geotiff_layers(ds)  # issue 17: a time-series run's season layers
     if season:
         (stage / "season_layers").mkdir(exist_ok=True)
         for name, da in season.items():
-            geotiff.write_geotiff(da, stage / "season_layers" / f"{name}.tif", tags)
+            geotiff.write_geotiff(da, stage / "season_layers" / f"{name}.tif", tags, grid)
 
 
 #: Largest side (pixels) of the maps drawn in PNGs; bigger grids are decimated.
@@ -231,7 +240,9 @@ def write_hillshade(ds: xr.Dataset, stage: Path) -> None:
     shade = ds["elevation"].copy(data=hillshade_strips(ds["elevation"], cell_sizes(ds)))
     shade.name = "hillshade"
     shade.attrs = {"long_name": "hillshade (sun from NW, 45°)", "units": "1"}
-    geotiff.write_geotiff(shade, stage / "terrain" / "hillshade.tif", geotiff.run_tags(ds))
+    geotiff.write_geotiff(
+        shade, stage / "terrain" / "hillshade.tif", geotiff.run_tags(ds), run_grid(ds)
+    )
 
 
 def hillshade_strips(dem: xr.DataArray, sizes: CellSizes) -> npt.NDArray[np.float32]:

@@ -39,10 +39,10 @@ from rasterio.windows import Window
 
 from hazardmap.exceptions import GridError, OutputError
 from hazardmap.fields.backend import is_lazy
-from hazardmap.fields.grid import grid_crs
 from hazardmap.fields.layers import FLAG_NODATA, LAYERS
 from hazardmap.io.atomic import atomic_file
 from hazardmap.io.band_stats import BandStats, band_statistics
+from hazardmap.io.geotiff_run import RunGrid, run_grid
 from hazardmap.io.styles import class_colours, class_meanings, is_categorical, write_qml
 from hazardmap.io.tiles import tile_names, tile_windows
 from hazardmap.version import __version__
@@ -111,7 +111,12 @@ def single_band_profile(
     }
 
 
-def write_geotiff(da: xr.DataArray, path: Path, tags: Mapping[str, str] | None = None) -> None:
+def write_geotiff(
+    da: xr.DataArray,
+    path: Path,
+    tags: Mapping[str, str] | None = None,
+    grid: RunGrid | None = None,
+) -> None:
     """Write one (y, x) layer as a Cloud-Optimized GeoTIFF with nodata, units and legend.
 
     Categorical layers (CF flags): uint8, nodata 255, colour table, ``CATEGORY_<n>`` tags,
@@ -126,14 +131,17 @@ def write_geotiff(da: xr.DataArray, path: Path, tags: Mapping[str, str] | None =
         da: the layer, (y, x), with CRS and transform (rioxarray) and CF attributes.
         path: the ``.tif`` to write.
         tags: dataset tags (e.g. ``hazardmap_version``, ``data_attribution``).
+        grid: the run's CRS and transform (:func:`~hazardmap.io.geotiff_run.run_grid`,
+            found once per run); default: read from ``da``.
     """
     categorical = is_categorical(da)
+    grid = grid or run_grid(da)
     profile = single_band_profile(
         da.shape,
         "uint8" if categorical else "float32",
         float(FLAG_NODATA) if categorical else FLOAT_NODATA,
-        grid_crs(da).to_wkt(),
-        da.rio.transform(),
+        grid.crs_wkt,
+        grid.transform,
     )
     band_tags = {k: str(v) for k, v in da.attrs.items() if k in ("units", "long_name")}
     if categorical:
