@@ -19,16 +19,18 @@ All files go into a staging directory that becomes the output directory only whe
 from __future__ import annotations
 
 import logging
+import math
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 import xarray as xr
-from tqdm.auto import tqdm
 
 from hazardmap.fields import terrain as ft
 from hazardmap.fields.backend import is_lazy
@@ -39,7 +41,7 @@ from hazardmap.fields.season import season_geotiff_layers
 from hazardmap.io import geotiff
 from hazardmap.io import netcdf as nc_writer
 from hazardmap.io.avaframe import write_avaframe_all
-from hazardmap.io.geotiff_run import SameLayers, copy_geotiff, run_grid
+from hazardmap.io.geotiff_run import RunGrid, SameLayers, copy_geotiff, run_grid
 from hazardmap.io.jsonfile import write_json
 from hazardmap.io.netcdf import open_result
 from hazardmap.io.netcdf_bands import write_band_views
@@ -75,44 +77,67 @@ def scenario_geotiff_layers(ds: xr.Dataset, which: str = "standard") -> list[str
     ]
 
 
-def write_geotiffs(ds: xr.Dataset, stage: Path, which: str = "standard") -> None:
-    """GeoTIFFs: terrain/, <scenario>/ and changes/ (the standard set, or every layer).
+def geotiff_jobs(ds: xr.Dataset, stage: Path, which: str = "standard") -> list[Callable[[], None]]:
+    """The GeoTIFF writes of :func:`write_geotiffs` as independent jobs, in order: the
+    terrain, each scenario, the changes, the season layers (issue 13: run by whichever
+    writer thread is free).
 
-    The grid is read once (issue 13); a scenario layer equal to the same layer of an
-    earlier scenario (values and attributes) is copied from its file, not encoded again.
+    The grid is read once; a scenario layer equal to the same layer of an earlier
+    scenario (values and attributes) is copied from its file, not encoded again.
     """
-    tags, grid = geotiff.run_tags(ds), run_grid(ds)
+    tags, grid, same = geotiff.run_tags(ds), run_grid(ds), SameLayers()
     (stage / "terrain").mkdir(exist_ok=True)
     terrain = (*TERRAIN_LAYERS, "forest_cover") if which == "all" else geotiff_standard("terrain")
-    for name in geotiff.geotiff_layers(ds, terrain):
-        geotiff.write_geotiff(ds[name], stage / "terrain" / f"{name}.tif", tags, grid)
-    layers, same = scenario_geotiff_layers(ds, which), SameLayers()
-    for scen in tqdm(
-        [str(s) for s in ds["scenario"].values], desc="GeoTIFF", disable=None, leave=False
-    ):
-        sdir = stage / scen
-        sdir.mkdir(exist_ok=True)
-        one = ds.sel(scenario=scen)
-        no_wind = "wind_strength" in one.coords and bool(np.isnan(one["wind_strength"].values))
-        for layer in layers:
-            if layer in ("snow_depth_input", "wind_exposure_sx") and no_wind:
-                continue  # only wind scenarios get the wind layers
-            path, earlier = sdir / f"{layer}.tif", same.earlier(one[layer])
-            if earlier is not None:
-                copy_geotiff(earlier, path)
-                continue
-            geotiff.write_geotiff(one[layer], path, tags, grid)
-            same.remember(one[layer], path)
+    singles = [(ds[n], stage / "terrain" / f"{n}.tif") for n in geotiff.geotiff_layers(ds, terrain)]
     if "change" in ds:
         (stage / "changes").mkdir(exist_ok=True)
-        for pair in ds["pair"].values:
-            path = stage / "changes" / f"{pair}.tif"
-            geotiff.write_geotiff(ds["change"].sel(pair=pair), path, tags, grid)
+        singles += [
+            (ds["change"].sel(pair=p), stage / "changes" / f"{p}.tif") for p in ds["pair"].values
+        ]
     season = season_geotiff_layers(ds)  # issue 17: a time-series run's season layers
     if season:
         (stage / "season_layers").mkdir(exist_ok=True)
-        for name, da in season.items():
-            geotiff.write_geotiff(da, stage / "season_layers" / f"{name}.tif", tags, grid)
+        singles += [(da, stage / "season_layers" / f"{n}.tif") for n, da in season.items()]
+    layers = scenario_geotiff_layers(ds, which)
+    jobs: list[Callable[[], None]] = [partial(_geotiffs, singles, tags, grid)]
+    for scen in ds["scenario"].values:
+        jobs.append(partial(_scenario_geotiffs, ds, str(scen), stage, layers, tags, grid, same))
+    return jobs
+
+
+def write_geotiffs(ds: xr.Dataset, stage: Path, which: str = "standard") -> None:
+    """GeoTIFFs: terrain/, <scenario>/ and changes/ (the standard set, or every layer)."""
+    for job in geotiff_jobs(ds, stage, which):
+        job()
+
+
+def _geotiffs(layers: list[tuple[xr.DataArray, Path]], tags: dict[str, str], grid: RunGrid) -> None:
+    for da, path in layers:
+        geotiff.write_geotiff(da, path, tags, grid)
+
+
+def _scenario_geotiffs(
+    ds: xr.Dataset,
+    scen: str,
+    stage: Path,
+    layers: list[str],
+    tags: dict[str, str],
+    grid: RunGrid,
+    same: SameLayers,
+) -> None:
+    sdir = stage / scen
+    sdir.mkdir(exist_ok=True)
+    one = ds.sel(scenario=scen)
+    no_wind = "wind_strength" in one.coords and bool(np.isnan(one["wind_strength"].values))
+    for layer in layers:
+        if layer in ("snow_depth_input", "wind_exposure_sx") and no_wind:
+            continue  # only wind scenarios get the wind layers
+        path, earlier = sdir / f"{layer}.tif", same.earlier(one[layer])
+        if earlier is not None:
+            copy_geotiff(earlier, path)
+            continue
+        geotiff.write_geotiff(one[layer], path, tags, grid)
+        same.remember(one[layer], path)
 
 
 #: Largest side (pixels) of the maps drawn in PNGs; bigger grids are decimated.
@@ -192,25 +217,33 @@ def write_pngs(ds: xr.Dataset, stage: Path, stats: dict[str, dict[str, Any]]) ->
 def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str, Any]) -> None:
     """Write every format ``out`` asks for into ``stage`` (NetCDF first, see write_run)."""
     steps = [f for f in FORMAT_ORDER if f in out.formats]
-    # The NetCDF (HDF5 chunks deflated in threads) and the GeoTIFFs (GDAL) are written in
-    # worker threads while the pictures, zones and hand-offs are drawn in this one: HDF5,
-    # zlib, GDAL and PIL's PNG encoder release the GIL, so the writers overlap (issue 13).
+    # Issue 13: two writer threads take, in this order, the NetCDF (HDF5 chunks deflated in
+    # threads), the GeoTIFFs (GDAL) one scenario at a time, the zones and the AvaFrame
+    # hand-off, while this thread draws the pictures (matplotlib): whichever thread is free
+    # takes the next job, so neither core waits for the slowest format.
     with ThreadPoolExecutor(max_workers=2, thread_name_prefix="writer") as pool:
         background: list[Future[None]] = []
         if "netcdf" in steps and not (stage / "hazard.nc").exists():
             background.append(
                 pool.submit(_write_netcdf, ds, stage / "hazard.nc", out.netcdf_compression)
             )
+        tiffs = (
+            _submit_timed(pool, "wrote geotiff", geotiff_jobs(ds, stage, out.geotiff_layers))
+            if "geotiff" in steps
+            else []
+        )
+        if "gpkg" in steps:
+            background.append(pool.submit(_timed_format, ds, "gpkg", stage, out, summary))
+        avaframe = pool.submit(_write_avaframe, ds, stage, out) if "avaframe" in steps else None
         if "geotiff" in steps:
-            background.append(pool.submit(_timed_format, ds, "geotiff", stage, out, summary))
-        if "geotiff" in steps:  # beside the writers: the core the NetCDF frees early
             with step("wrote the hillshade"):
                 write_hillshade(ds, stage)
-        others = [f for f in steps if f not in ("netcdf", "geotiff")]
-        for fmt in tqdm(others, desc="writing", disable=None, leave=False):
-            _timed_format(ds, fmt, stage, out, summary)
-        for future in background:
+        if "png" in steps:
+            _timed_format(ds, "png", stage, out, summary)
+        for future in [*background, *tiffs]:
             future.result()
+        for scen, text in (avaframe.result() if avaframe else {}).items():  # issue 14
+            summary["scenarios"].setdefault(scen, {})["avaframe"] = text
     if "netcdf" in steps and "geotiff" not in steps:  # issue 14: bands named by scenario
         views = {*scenario_geotiff_layers(ds, out.geotiff_layers), "change"}
         with step("wrote the band views"):
@@ -269,9 +302,34 @@ def _write_format(
         write_pngs(ds, stage, stats)
     elif fmt == "gpkg":
         write_zones_gpkg(ds, stage / "zones.gpkg", out.min_zone_area_m2)
-    elif fmt == "avaframe":  # issue 14: options; what was written or skipped -> summary
-        for scen, text in write_avaframe_all(ds, stage / "avaframe", out.avaframe).items():
-            stats.setdefault(scen, {})["avaframe"] = text
+
+
+def _write_avaframe(ds: xr.Dataset, stage: Path, out: OutputConfig) -> dict[str, str]:
+    """The AvaFrame hand-off; what was written or skipped per scenario (for the summary)."""
+    with step("wrote avaframe"):
+        return write_avaframe_all(ds, stage / "avaframe", out.avaframe)
+
+
+def _submit_timed(
+    pool: ThreadPoolExecutor, what: str, jobs: list[Callable[[], None]]
+) -> list[Future[None]]:
+    """Submit ``jobs``; ``what`` is logged with the seconds from the first job's start to
+    the last one's end (as :func:`hazardmap.progress.step` logs a step)."""
+    lock, times = threading.Lock(), {"left": len(jobs), "start": math.inf}
+
+    def run(job: Callable[[], None]) -> None:
+        with lock:
+            times["start"] = min(times["start"], time.perf_counter())
+        try:
+            job()
+        finally:
+            with lock:
+                times["left"] -= 1
+                if times["left"] == 0:
+                    seconds = time.perf_counter() - times["start"]
+                    logging.getLogger("hazardmap.progress").info("%s (%.1f s)", what, seconds)
+
+    return [pool.submit(run, job) for job in jobs]
 
 
 FORMAT_ORDER = ("netcdf", "geotiff", "png", "gpkg", "avaframe")
