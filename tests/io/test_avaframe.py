@@ -297,3 +297,24 @@ def test_refuses_geographic_grids_and_unknown_scenarios(ds: xr.Dataset, tmp_path
     with pytest.raises(OutputError, match="projected grid in metres"):
         avaframe.write_avaframe(geo, "hs40", tmp_path)
     assert avaframe.release_name("hs30_nw") == "relhs30nw"
+
+
+@pytest.mark.parametrize("cell_m", [5.0, 4.99768])  # the demo's DEM is resampled to 5 m
+def test_all__one_dem_for_every_scenario__the_bytes_of_a_single_hand_off(
+    cell_m: float, tmp_path: Path
+) -> None:
+    """Issue 13: write_avaframe_all resamples the DEM and writes dem.asc once, then copies
+    it; every folder holds what write_avaframe alone writes for its scenario."""
+    dem = _valley(cell_m)
+    ds = map_hazard(dem, {"hs40": 0.40, "hs60": 0.60})
+    avaframe.write_avaframe_all(ds, tmp_path / "all")
+    for scen in ("hs40", "hs60"):
+        alone = avaframe.write_avaframe(ds, scen, tmp_path / f"alone_{scen}")
+        assert alone is not None
+        files = sorted(p.relative_to(alone) for p in alone.rglob("*") if p.is_file())
+        assert Path("Inputs/dem.asc") in files and Path("Inputs/dem.prj") in files
+        for rel in files:
+            got = (tmp_path / "all" / scen / rel).read_bytes()
+            assert got == (alone / rel).read_bytes(), (scen, rel)
+    with rasterio.open(tmp_path / "all" / "hs60" / "Inputs" / "dem.asc") as src:
+        assert src.res == (5.0, 5.0)  # resampled to the round cell size when needed

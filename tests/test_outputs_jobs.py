@@ -1,0 +1,56 @@
+"""Issue 13: a run's writers as jobs for two threads; the files do not depend on the order."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import xarray as xr
+
+from hazardmap import outputs
+from hazardmap.fields.change import with_changes
+from hazardmap.fields.layers import ALL_LAYERS
+from hazardmap.mapping import map_hazard
+from hazardmap.synthetic import synthetic_dem
+from hazardmap.workflow import OutputConfig
+
+
+@pytest.fixture(scope="module")
+def ds() -> xr.Dataset:
+    dem = synthetic_dem("valley", shape=(40, 50), slope_deg=35.0)
+    mapped = map_hazard(dem, {"hs40": 0.40, "hs60": 0.60, "hs80": 0.80}, layers=ALL_LAYERS)
+    return with_changes(mapped, [("hs40", "hs60")])
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+
+
+def test_geotiff_jobs_in_any_order__the_files_of_write_geotiffs(
+    ds: xr.Dataset, tmp_path: Path
+) -> None:
+    """Scenario jobs run in reverse (as two threads may take them): the same files, byte
+    for byte, as the jobs in order; a layer equal in every scenario (critical_depth) is
+    written once and copied, and reads back as the writer's file."""
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    outputs.write_geotiffs(ds, tmp_path / "a", "all")
+    for job in reversed(outputs.geotiff_jobs(ds, tmp_path / "b", "all")):
+        job()
+    a, b = _files(tmp_path / "a"), _files(tmp_path / "b")
+    assert a.keys() == b.keys() and a == b
+    for scen in ("hs40", "hs60", "hs80"):
+        assert f"{scen}/critical_depth.tif" in a and f"{scen}/hazard_class.tif.aux.xml" in a
+    assert a["hs40/critical_depth.tif"] == a["hs80/critical_depth.tif"]
+    assert a["hs40/shear_stress.tif"] != a["hs80/shear_stress.tif"]
+    assert "changes/hs40_vs_hs60.tif" in a and "terrain/slope.tif" in a
+
+
+def test_write_all__avaframe_status_in_the_summary(ds: xr.Dataset, tmp_path: Path) -> None:
+    out = OutputConfig(formats=("geotiff", "gpkg", "avaframe"))
+    summary = outputs.summarise(ds, None, 1.0)
+    outputs.write_all(ds, out, tmp_path, summary)
+    for scen in ("hs40", "hs60", "hs80"):
+        assert "release file(s)" in summary["scenarios"][scen]["avaframe"]
+    assert (tmp_path / "zones.gpkg").is_file() and (tmp_path / "hazardmap.qgs").is_file()
+    assert (tmp_path / "avaframe" / "hs60" / "Inputs" / "dem.asc").is_file()
