@@ -41,7 +41,13 @@ from hazardmap.fields.season import season_geotiff_layers
 from hazardmap.io import geotiff
 from hazardmap.io import netcdf as nc_writer
 from hazardmap.io.avaframe import write_avaframe_all
-from hazardmap.io.geotiff_run import RunGrid, SameLayers, copy_geotiff, run_grid
+from hazardmap.io.geotiff_run import (
+    RunGrid,
+    SameLayers,
+    copy_geotiff,
+    layer_statistics,
+    run_grid,
+)
 from hazardmap.io.jsonfile import write_json
 from hazardmap.io.netcdf import open_result
 from hazardmap.io.netcdf_bands import write_band_views
@@ -79,30 +85,23 @@ def scenario_geotiff_layers(ds: xr.Dataset, which: str = "standard") -> list[str
 
 def geotiff_jobs(ds: xr.Dataset, stage: Path, which: str = "standard") -> list[Callable[[], None]]:
     """The GeoTIFF writes of :func:`write_geotiffs` as independent jobs, in order: the
-    terrain, each scenario, the changes, the season layers (issue 13: run by whichever
-    writer thread is free).
+    terrain, the changes and the season layers, then each scenario (issue 13: run by
+    whichever writer thread is free).
 
-    The grid is read once; a scenario layer equal to the same layer of an earlier
-    scenario (values and attributes) is copied from its file, not encoded again.
+    The grid is read once and every layer's statistics are computed here, one after
+    another (:func:`~hazardmap.io.geotiff_run.layer_statistics`); a scenario layer equal
+    to the same layer of an earlier scenario (values and attributes) is copied from its
+    file, not encoded again.
     """
     tags, grid, same = geotiff.run_tags(ds), run_grid(ds), SameLayers()
-    (stage / "terrain").mkdir(exist_ok=True)
-    terrain = (*TERRAIN_LAYERS, "forest_cover") if which == "all" else geotiff_standard("terrain")
-    singles = [(ds[n], stage / "terrain" / f"{n}.tif") for n in geotiff.geotiff_layers(ds, terrain)]
-    if "change" in ds:
-        (stage / "changes").mkdir(exist_ok=True)
-        singles += [
-            (ds["change"].sel(pair=p), stage / "changes" / f"{p}.tif") for p in ds["pair"].values
-        ]
-    season = season_geotiff_layers(ds)  # issue 17: a time-series run's season layers
-    if season:
-        (stage / "season_layers").mkdir(exist_ok=True)
-        singles += [(da, stage / "season_layers" / f"{n}.tif") for n, da in season.items()]
+    groups = [_single_layers(ds, stage, which)]
     layers = scenario_geotiff_layers(ds, which)
-    jobs: list[Callable[[], None]] = [partial(_geotiffs, singles, tags, grid)]
-    for scen in ds["scenario"].values:
-        jobs.append(partial(_scenario_geotiffs, ds, str(scen), stage, layers, tags, grid, same))
-    return jobs
+    groups += [_scenario_layers(ds, str(scen), stage, layers) for scen in ds["scenario"].values]
+    stats = [[layer_statistics(da) for da, _ in group] for group in groups]
+    return [
+        partial(_write_group, group, group_stats, tags, grid, same if i > 0 else None)
+        for i, (group, group_stats) in enumerate(zip(groups, stats, strict=True))
+    ]
 
 
 def write_geotiffs(ds: xr.Dataset, stage: Path, which: str = "standard") -> None:
@@ -111,33 +110,51 @@ def write_geotiffs(ds: xr.Dataset, stage: Path, which: str = "standard") -> None
         job()
 
 
-def _geotiffs(layers: list[tuple[xr.DataArray, Path]], tags: dict[str, str], grid: RunGrid) -> None:
-    for da, path in layers:
-        geotiff.write_geotiff(da, path, tags, grid)
+Layers = list[tuple[xr.DataArray, Path]]
 
 
-def _scenario_geotiffs(
-    ds: xr.Dataset,
-    scen: str,
-    stage: Path,
-    layers: list[str],
-    tags: dict[str, str],
-    grid: RunGrid,
-    same: SameLayers,
-) -> None:
+def _single_layers(ds: xr.Dataset, stage: Path, which: str) -> Layers:
+    """terrain/, changes/ and season_layers/: (layer, path), their folders made."""
+    (stage / "terrain").mkdir(exist_ok=True)
+    terrain = (*TERRAIN_LAYERS, "forest_cover") if which == "all" else geotiff_standard("terrain")
+    out = [(ds[n], stage / "terrain" / f"{n}.tif") for n in geotiff.geotiff_layers(ds, terrain)]
+    if "change" in ds:
+        (stage / "changes").mkdir(exist_ok=True)
+        for pair in ds["pair"].values:
+            out.append((ds["change"].sel(pair=pair), stage / "changes" / f"{pair}.tif"))
+    season = season_geotiff_layers(ds)  # issue 17: a time-series run's season layers
+    if season:
+        (stage / "season_layers").mkdir(exist_ok=True)
+        out += [(da, stage / "season_layers" / f"{name}.tif") for name, da in season.items()]
+    return out
+
+
+def _scenario_layers(ds: xr.Dataset, scen: str, stage: Path, layers: list[str]) -> Layers:
+    """<scenario>/: (layer, path) of the scenario's layers, its folder made."""
     sdir = stage / scen
     sdir.mkdir(exist_ok=True)
     one = ds.sel(scenario=scen)
     no_wind = "wind_strength" in one.coords and bool(np.isnan(one["wind_strength"].values))
-    for layer in layers:
-        if layer in ("snow_depth_input", "wind_exposure_sx") and no_wind:
-            continue  # only wind scenarios get the wind layers
-        path, earlier = sdir / f"{layer}.tif", same.earlier(one[layer])
+    wind_only = ("snow_depth_input", "wind_exposure_sx")  # only wind scenarios get them
+    return [(one[n], sdir / f"{n}.tif") for n in layers if not (no_wind and n in wind_only)]
+
+
+def _write_group(
+    group: Layers,
+    stats: list[dict[str, str]],
+    tags: dict[str, str],
+    grid: RunGrid,
+    same: SameLayers | None,
+) -> None:
+    """Write a group of layers; with ``same``, copy those equal to one written before."""
+    for (da, path), layer_stats in zip(group, stats, strict=True):
+        earlier = same.earlier(da) if same is not None else None
         if earlier is not None:
             copy_geotiff(earlier, path)
             continue
-        geotiff.write_geotiff(one[layer], path, tags, grid)
-        same.remember(one[layer], path)
+        geotiff.write_geotiff(da, path, tags, grid, layer_stats)
+        if same is not None:
+            same.remember(da, path)
 
 
 #: Largest side (pixels) of the maps drawn in PNGs; bigger grids are decimated.

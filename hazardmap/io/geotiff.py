@@ -42,7 +42,7 @@ from hazardmap.fields.backend import is_lazy
 from hazardmap.fields.layers import FLAG_NODATA, LAYERS
 from hazardmap.io.atomic import atomic_file
 from hazardmap.io.band_stats import BandStats, band_statistics
-from hazardmap.io.geotiff_run import RunGrid, run_grid
+from hazardmap.io.geotiff_run import RunGrid, layer_statistics, run_grid
 from hazardmap.io.styles import class_colours, class_meanings, is_categorical, write_qml
 from hazardmap.io.tiles import tile_names, tile_windows
 from hazardmap.version import __version__
@@ -116,6 +116,7 @@ def write_geotiff(
     path: Path,
     tags: Mapping[str, str] | None = None,
     grid: RunGrid | None = None,
+    statistics: Mapping[str, str] | None = None,
 ) -> None:
     """Write one (y, x) layer as a Cloud-Optimized GeoTIFF with nodata, units and legend.
 
@@ -133,6 +134,8 @@ def write_geotiff(
         tags: dataset tags (e.g. ``hazardmap_version``, ``data_attribution``).
         grid: the run's CRS and transform (:func:`~hazardmap.io.geotiff_run.run_grid`,
             found once per run); default: read from ``da``.
+        statistics: the layer's ``STATISTICS_*`` tags if already computed (issue 13:
+            :func:`~hazardmap.io.geotiff_run.layer_statistics`); default: computed here.
     """
     categorical = is_categorical(da)
     grid = grid or run_grid(da)
@@ -151,7 +154,7 @@ def write_geotiff(
     else:
         values, nx = np.asarray(da.values), da.shape[1]
         if not categorical:  # no float32 copy of a float32 layer (issue 13: peak RSS)
-            band_tags.update(band_statistics(np.asarray(values, np.float32)))
+            band_tags.update(statistics or layer_statistics(da))
         with MemoryFile() as mem:
             with mem.open(**profile) as src:
                 for r0 in range(0, values.shape[0], ENCODE_ROWS):  # bounded temporaries

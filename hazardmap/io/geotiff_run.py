@@ -3,6 +3,11 @@
 - :class:`RunGrid`: the CRS (as WKT) and the transform of every layer of a run. rioxarray
   builds the transform anew on each call and pyproj the WKT (~7 ms a layer, ~100 layers in
   the demo), though every layer of a run lies on the same grid.
+- :func:`layer_statistics`: the ``STATISTICS_*`` tags of a run's float layers, computed
+  one after another before the files are encoded. numpy's ``dot`` (in
+  :mod:`hazardmap.io.band_stats`) runs in OpenBLAS's threads, which spin for a while after
+  each call: interleaved with the encoding, one core spun through the whole GeoTIFF write
+  (~2 s of CPU in the demo); in one burst it spins once. The same calls, the same bits.
 - :class:`SameLayers`: a scenario layer whose values and attributes equal those of a layer
   of the same name already written in this run (``critical_stress`` and ``critical_depth``
   do not depend on the depth; ``wind_exposure_sx`` not on the scenario) is not encoded
@@ -24,6 +29,8 @@ from affine import Affine
 
 from hazardmap.fields.backend import is_lazy
 from hazardmap.fields.grid import grid_crs
+from hazardmap.io.band_stats import band_statistics
+from hazardmap.io.styles import is_categorical
 
 
 @dataclass(frozen=True)
@@ -37,6 +44,15 @@ class RunGrid:
 def run_grid(obj: xr.Dataset | xr.DataArray) -> RunGrid:
     """The :class:`RunGrid` of a run's Dataset (or of one of its layers)."""
     return RunGrid(grid_crs(obj).to_wkt(), obj.rio.transform())
+
+
+def layer_statistics(da: xr.DataArray) -> dict[str, str]:
+    """The ``STATISTICS_*`` tags :func:`~hazardmap.io.geotiff.write_geotiff` gives an
+    in-memory float layer (none for a categorical or lazy one: those are written without,
+    or summed block by block by the writer)."""
+    if is_categorical(da) or is_lazy(da):
+        return {}
+    return band_statistics(np.asarray(np.asarray(da.values), np.float32))
 
 
 def sidecars(path: Path) -> list[Path]:

@@ -11,7 +11,14 @@ import xarray as xr
 
 from hazardmap.fields.layers import ALL_LAYERS
 from hazardmap.io import geotiff
-from hazardmap.io.geotiff_run import SameLayers, copy_geotiff, run_grid, same_attrs, sidecars
+from hazardmap.io.geotiff_run import (
+    SameLayers,
+    copy_geotiff,
+    layer_statistics,
+    run_grid,
+    same_attrs,
+    sidecars,
+)
 from hazardmap.mapping import map_hazard
 from hazardmap.synthetic import synthetic_dem
 
@@ -77,3 +84,17 @@ def test_copy_geotiff__the_file_and_sidecars_the_writer_writes(
     copy_geotiff(a, c)
     for written, copied in zip(sidecars(b), sidecars(c), strict=True):
         assert written.is_file() and copied.read_bytes() == written.read_bytes()
+
+
+def test_layer_statistics__the_tags_write_geotiff_computes(ds: xr.Dataset, tmp_path: Path) -> None:
+    """Statistics computed ahead (in one burst, issue 13) give the file written without."""
+    shear = ds["shear_stress"].sel(scenario="hs60")
+    stats = layer_statistics(shear)
+    assert set(stats) >= {"STATISTICS_MEAN", "STATISTICS_STDDEV"}
+    geotiff.write_geotiff(shear, tmp_path / "ahead.tif", statistics=stats)
+    geotiff.write_geotiff(shear, tmp_path / "here.tif")
+    assert (tmp_path / "ahead.tif").read_bytes() == (tmp_path / "here.tif").read_bytes()
+    with rasterio.open(tmp_path / "here.tif") as src:
+        assert src.tags(1)["STATISTICS_STDDEV"] == stats["STATISTICS_STDDEV"]
+    assert layer_statistics(ds["hazard_class"].sel(scenario="hs60")) == {}  # categorical
+    assert layer_statistics(shear.chunk(16)) == {}  # lazy: summed by the block writer
