@@ -19,10 +19,9 @@ All files go into a staging directory that becomes the output directory only whe
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from concurrent.futures import Future, ThreadPoolExecutor
 from functools import partial
 from pathlib import Path
@@ -231,6 +230,22 @@ def write_pngs(ds: xr.Dataset, stage: Path, stats: dict[str, dict[str, Any]]) ->
         series_area_plot(np.asarray(ds["time"].values), stats, names, stage / "series_areas.png")
 
 
+def prefetch_pictures(formats: Iterable[str]) -> None:
+    """Import matplotlib and the picture writers in a daemon thread when PNGs are asked for
+    (issue 13): ~1 s of imports, run while the runout's threads leave a core partly idle
+    instead of on the thread that draws the pictures (errors resurface there)."""
+    if "png" in formats:
+        threading.Thread(target=_import_pictures, name="prefetch", daemon=True).start()
+
+
+def _import_pictures() -> None:
+    try:
+        import hazardmap.io.comparison_plots
+        import hazardmap.io.quicklook  # noqa: F401
+    except Exception:  # imported again, and raised, where they are drawn
+        log.debug("prefetching the picture writers failed", exc_info=True)
+
+
 def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str, Any]) -> None:
     """Write every format ``out`` asks for into ``stage`` (NetCDF first, see write_run)."""
     steps = [f for f in FORMAT_ORDER if f in out.formats]
@@ -244,11 +259,7 @@ def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str,
             background.append(
                 pool.submit(_write_netcdf, ds, stage / "hazard.nc", out.netcdf_compression)
             )
-        tiffs = (
-            _submit_timed(pool, "wrote geotiff", geotiff_jobs(ds, stage, out.geotiff_layers))
-            if "geotiff" in steps
-            else []
-        )
+        queued = pool.submit(_queue_geotiffs, pool, ds, stage, out) if "geotiff" in steps else None
         if "gpkg" in steps:
             background.append(pool.submit(_timed_format, ds, "gpkg", stage, out, summary))
         avaframe = pool.submit(_write_avaframe, ds, stage, out) if "avaframe" in steps else None
@@ -257,7 +268,7 @@ def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str,
                 write_hillshade(ds, stage)
         if "png" in steps:
             _timed_format(ds, "png", stage, out, summary)
-        for future in [*background, *tiffs]:
+        for future in [*background, *(queued.result() if queued else [])]:
             future.result()
         for scen, text in (avaframe.result() if avaframe else {}).items():  # issue 14
             summary["scenarios"].setdefault(scen, {})["avaframe"] = text
@@ -327,16 +338,23 @@ def _write_avaframe(ds: xr.Dataset, stage: Path, out: OutputConfig) -> dict[str,
         return write_avaframe_all(ds, stage / "avaframe", out.avaframe)
 
 
-def _submit_timed(
-    pool: ThreadPoolExecutor, what: str, jobs: list[Callable[[], None]]
+def _queue_geotiffs(
+    pool: ThreadPoolExecutor, ds: xr.Dataset, stage: Path, out: OutputConfig
 ) -> list[Future[None]]:
-    """Submit ``jobs``; ``what`` is logged with the seconds from the first job's start to
-    the last one's end (as :func:`hazardmap.progress.step` logs a step)."""
-    lock, times = threading.Lock(), {"left": len(jobs), "start": math.inf}
+    """Make the GeoTIFF jobs (the statistics burst runs here, in a writer thread, not in
+    the one drawing the pictures) and queue them in ``pool``."""
+    start = time.perf_counter()
+    return _submit_timed(pool, "wrote geotiff", geotiff_jobs(ds, stage, out.geotiff_layers), start)
+
+
+def _submit_timed(
+    pool: ThreadPoolExecutor, what: str, jobs: list[Callable[[], None]], start: float
+) -> list[Future[None]]:
+    """Submit ``jobs``; ``what`` is logged with the seconds from ``start`` to the last
+    job's end (as :func:`hazardmap.progress.step` logs a step)."""
+    lock, times = threading.Lock(), {"left": len(jobs), "start": start}
 
     def run(job: Callable[[], None]) -> None:
-        with lock:
-            times["start"] = min(times["start"], time.perf_counter())
         try:
             job()
         finally:

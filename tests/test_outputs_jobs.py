@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -54,3 +56,19 @@ def test_write_all__avaframe_status_in_the_summary(ds: xr.Dataset, tmp_path: Pat
         assert "release file(s)" in summary["scenarios"][scen]["avaframe"]
     assert (tmp_path / "zones.gpkg").is_file() and (tmp_path / "hazardmap.qgs").is_file()
     assert (tmp_path / "avaframe" / "hs60" / "Inputs" / "dem.asc").is_file()
+
+
+def test_prefetch_pictures__a_thread_only_when_pngs_are_asked_for() -> None:
+    def prefetching() -> list[threading.Thread]:
+        return [t for t in threading.enumerate() if t.name == "prefetch"]
+
+    for t in prefetching():
+        t.join()
+    outputs.prefetch_pictures(("netcdf", "geotiff"))
+    assert prefetching() == []
+    outputs.prefetch_pictures(("netcdf", "png"))
+    started = prefetching()
+    for t in started:
+        t.join(timeout=60)
+    assert "hazardmap.io.quicklook" in sys.modules
+    assert "hazardmap.io.comparison_plots" in sys.modules
