@@ -230,8 +230,7 @@ def write_avaframe(
     ava = make_avalanche_dir(Path(out_dir) / scenario)
     inputs = ava / "Inputs"
     crs = grid_crs(ds).to_wkt()
-    if dem is None:
-        dem = HandOffDem(grid.elevation, grid.transform, grid.cell_m, grid.source_cell_m)
+    dem = dem or HandOffDem(grid.elevation, grid.transform, grid.cell_m, grid.source_cell_m)
     write_dem_asc(dem, crs, inputs / "dem.asc")
     rho = float(one["density_kg_m3"].values) if "density_kg_m3" in one.coords else None
     write_cfg_override(inputs / "CFGs" / "com1DFACfg.ini", grid.cell_m, rho)
