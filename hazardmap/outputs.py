@@ -250,9 +250,9 @@ def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str,
     """Write every format ``out`` asks for into ``stage`` (NetCDF first, see write_run)."""
     steps = [f for f in FORMAT_ORDER if f in out.formats]
     # Issue 13: two writer threads take, in this order, the NetCDF (HDF5 chunks deflated in
-    # threads), the GeoTIFFs (GDAL) one scenario at a time, the zones and the AvaFrame
-    # hand-off, while this thread draws the pictures (matplotlib): whichever thread is free
-    # takes the next job, so neither core waits for the slowest format.
+    # threads), the GeoTIFFs (GDAL) one scenario at a time, the hillshade, the zones and the
+    # AvaFrame hand-off, while this thread draws the pictures (matplotlib, the longest
+    # chain): whichever thread is free takes the next job.
     with ThreadPoolExecutor(max_workers=2, thread_name_prefix="writer") as pool:
         background: list[Future[None]] = []
         if "netcdf" in steps and not (stage / "hazard.nc").exists():
@@ -260,12 +260,11 @@ def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str,
                 pool.submit(_write_netcdf, ds, stage / "hazard.nc", out.netcdf_compression)
             )
         queued = pool.submit(_queue_geotiffs, pool, ds, stage, out) if "geotiff" in steps else None
+        if "geotiff" in steps:  # the base of hazardmap.qgs
+            background.append(pool.submit(_timed_hillshade, ds, stage))
         if "gpkg" in steps:
             background.append(pool.submit(_timed_format, ds, "gpkg", stage, out, summary))
         avaframe = pool.submit(_write_avaframe, ds, stage, out) if "avaframe" in steps else None
-        if "geotiff" in steps:
-            with step("wrote the hillshade"):
-                write_hillshade(ds, stage)
         if "png" in steps:
             _timed_format(ds, "png", stage, out, summary)
         for future in [*background, *(queued.result() if queued else [])]:
@@ -330,6 +329,11 @@ def _write_format(
         write_pngs(ds, stage, stats)
     elif fmt == "gpkg":
         write_zones_gpkg(ds, stage / "zones.gpkg", out.min_zone_area_m2)
+
+
+def _timed_hillshade(ds: xr.Dataset, stage: Path) -> None:
+    with step("wrote the hillshade"):
+        write_hillshade(ds, stage)
 
 
 def _write_avaframe(ds: xr.Dataset, stage: Path, out: OutputConfig) -> dict[str, str]:
