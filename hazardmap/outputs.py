@@ -348,7 +348,16 @@ def _queue_geotiffs(
     """Make the GeoTIFF jobs (the statistics burst runs here, in a writer thread, not in
     the one drawing the pictures) and queue them in ``pool``."""
     start = time.perf_counter()
-    return _submit_timed(pool, "wrote geotiff", geotiff_jobs(ds, stage, out.geotiff_layers), start)
+    jobs = geotiff_jobs(ds, stage, out.geotiff_layers)
+    if ds.sizes.get("y", 0) * ds.sizes.get("x", 0) > geotiff.SMALL_COG_CELLS:
+        # a large layer is held uncompressed while it is encoded: one at a time, as before
+        jobs = [partial(_run_all, jobs)]
+    return _submit_timed(pool, "wrote geotiff", jobs, start)
+
+
+def _run_all(jobs: list[Callable[[], None]]) -> None:
+    for job in jobs:
+        job()
 
 
 def _submit_timed(

@@ -72,3 +72,26 @@ def test_prefetch_pictures__a_thread_only_when_pngs_are_asked_for() -> None:
         t.join(timeout=60)
     assert "hazardmap.io.quicklook" in sys.modules
     assert "hazardmap.io.comparison_plots" in sys.modules
+
+
+def test_queue_geotiffs__large_layers_one_at_a_time(
+    ds: xr.Dataset, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Above SMALL_COG_CELLS a layer's uncompressed copy is big: the GeoTIFFs are written
+    by one job (one layer at a time, as before issue 13's jobs), the same files."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    out = OutputConfig(formats=("geotiff",), geotiff_layers="all")
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        small = outputs._queue_geotiffs(pool, ds, tmp_path / "a", out)
+        assert len(small) == 4  # terrain and changes, then one job per scenario
+        for future in small:
+            future.result()
+    monkeypatch.setattr(outputs.geotiff, "SMALL_COG_CELLS", 10)
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        large = outputs._queue_geotiffs(pool, ds, tmp_path / "b", out)
+        assert len(large) == 1
+        large[0].result()
+    assert _files(tmp_path / "a") == _files(tmp_path / "b")
