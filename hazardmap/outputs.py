@@ -19,16 +19,17 @@ All files go into a staging directory that becomes the output directory only whe
 from __future__ import annotations
 
 import logging
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from concurrent.futures import Future, ThreadPoolExecutor
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 import xarray as xr
-from tqdm.auto import tqdm
 
 from hazardmap.fields import terrain as ft
 from hazardmap.fields.backend import is_lazy
@@ -39,6 +40,13 @@ from hazardmap.fields.season import season_geotiff_layers
 from hazardmap.io import geotiff
 from hazardmap.io import netcdf as nc_writer
 from hazardmap.io.avaframe import write_avaframe_all
+from hazardmap.io.geotiff_run import (
+    RunGrid,
+    SameLayers,
+    copy_geotiff,
+    layer_statistics,
+    run_grid,
+)
 from hazardmap.io.jsonfile import write_json
 from hazardmap.io.netcdf import open_result
 from hazardmap.io.netcdf_bands import write_band_views
@@ -74,36 +82,78 @@ def scenario_geotiff_layers(ds: xr.Dataset, which: str = "standard") -> list[str
     ]
 
 
+def geotiff_jobs(ds: xr.Dataset, stage: Path, which: str = "standard") -> list[Callable[[], None]]:
+    """The GeoTIFF writes of :func:`write_geotiffs` as independent jobs, in order: the
+    terrain, the changes and the season layers, then each scenario (issue 13: run by
+    whichever writer thread is free).
+
+    The grid is read once and every layer's statistics are computed here, one after
+    another (:func:`~hazardmap.io.geotiff_run.layer_statistics`); a scenario layer equal
+    to the same layer of an earlier scenario (values and attributes) is copied from its
+    file, not encoded again.
+    """
+    tags, grid, same = geotiff.run_tags(ds), run_grid(ds), SameLayers()
+    groups = [_single_layers(ds, stage, which)]
+    layers = scenario_geotiff_layers(ds, which)
+    groups += [_scenario_layers(ds, str(scen), stage, layers) for scen in ds["scenario"].values]
+    stats = [[layer_statistics(da) for da, _ in group] for group in groups]
+    return [
+        partial(_write_group, group, group_stats, tags, grid, same if i > 0 else None)
+        for i, (group, group_stats) in enumerate(zip(groups, stats, strict=True))
+    ]
+
+
 def write_geotiffs(ds: xr.Dataset, stage: Path, which: str = "standard") -> None:
     """GeoTIFFs: terrain/, <scenario>/ and changes/ (the standard set, or every layer)."""
-    tags = geotiff.run_tags(ds)
+    for job in geotiff_jobs(ds, stage, which):
+        job()
+
+
+Layers = list[tuple[xr.DataArray, Path]]
+
+
+def _single_layers(ds: xr.Dataset, stage: Path, which: str) -> Layers:
+    """terrain/, changes/ and season_layers/: (layer, path), their folders made."""
     (stage / "terrain").mkdir(exist_ok=True)
     terrain = (*TERRAIN_LAYERS, "forest_cover") if which == "all" else geotiff_standard("terrain")
-    for name in geotiff.geotiff_layers(ds, terrain):
-        geotiff.write_geotiff(ds[name], stage / "terrain" / f"{name}.tif", tags)
-    layers = scenario_geotiff_layers(ds, which)
-    for scen in tqdm(
-        [str(s) for s in ds["scenario"].values], desc="GeoTIFF", disable=None, leave=False
-    ):
-        sdir = stage / scen
-        sdir.mkdir(exist_ok=True)
-        one = ds.sel(scenario=scen)
-        no_wind = "wind_strength" in one.coords and bool(np.isnan(one["wind_strength"].values))
-        for layer in layers:
-            if layer in ("snow_depth_input", "wind_exposure_sx") and no_wind:
-                continue  # only wind scenarios get the wind layers
-            geotiff.write_geotiff(one[layer], sdir / f"{layer}.tif", tags)
+    out = [(ds[n], stage / "terrain" / f"{n}.tif") for n in geotiff.geotiff_layers(ds, terrain)]
     if "change" in ds:
         (stage / "changes").mkdir(exist_ok=True)
         for pair in ds["pair"].values:
-            geotiff.write_geotiff(
-                ds["change"].sel(pair=pair), stage / "changes" / f"{pair}.tif", tags
-            )
+            out.append((ds["change"].sel(pair=pair), stage / "changes" / f"{pair}.tif"))
     season = season_geotiff_layers(ds)  # issue 17: a time-series run's season layers
     if season:
         (stage / "season_layers").mkdir(exist_ok=True)
-        for name, da in season.items():
-            geotiff.write_geotiff(da, stage / "season_layers" / f"{name}.tif", tags)
+        out += [(da, stage / "season_layers" / f"{name}.tif") for name, da in season.items()]
+    return out
+
+
+def _scenario_layers(ds: xr.Dataset, scen: str, stage: Path, layers: list[str]) -> Layers:
+    """<scenario>/: (layer, path) of the scenario's layers, its folder made."""
+    sdir = stage / scen
+    sdir.mkdir(exist_ok=True)
+    one = ds.sel(scenario=scen)
+    no_wind = "wind_strength" in one.coords and bool(np.isnan(one["wind_strength"].values))
+    wind_only = ("snow_depth_input", "wind_exposure_sx")  # only wind scenarios get them
+    return [(one[n], sdir / f"{n}.tif") for n in layers if not (no_wind and n in wind_only)]
+
+
+def _write_group(
+    group: Layers,
+    stats: list[dict[str, str]],
+    tags: dict[str, str],
+    grid: RunGrid,
+    same: SameLayers | None,
+) -> None:
+    """Write a group of layers; with ``same``, copy those equal to one written before."""
+    for (da, path), layer_stats in zip(group, stats, strict=True):
+        earlier = same.earlier(da) if same is not None else None
+        if earlier is not None:
+            copy_geotiff(earlier, path)
+            continue
+        geotiff.write_geotiff(da, path, tags, grid, layer_stats)
+        if same is not None:
+            same.remember(da, path)
 
 
 #: Largest side (pixels) of the maps drawn in PNGs; bigger grids are decimated.
@@ -180,28 +230,47 @@ def write_pngs(ds: xr.Dataset, stage: Path, stats: dict[str, dict[str, Any]]) ->
         series_area_plot(np.asarray(ds["time"].values), stats, names, stage / "series_areas.png")
 
 
+def prefetch_pictures(formats: Iterable[str]) -> None:
+    """Import matplotlib and the picture writers in a daemon thread when PNGs are asked for
+    (issue 13): ~1 s of imports, run while the runout's threads leave a core partly idle
+    instead of on the thread that draws the pictures (errors resurface there)."""
+    if "png" in formats:
+        threading.Thread(target=_import_pictures, name="prefetch", daemon=True).start()
+
+
+def _import_pictures() -> None:
+    try:
+        import hazardmap.io.comparison_plots
+        import hazardmap.io.quicklook  # noqa: F401
+    except Exception:  # imported again, and raised, where they are drawn
+        log.debug("prefetching the picture writers failed", exc_info=True)
+
+
 def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str, Any]) -> None:
     """Write every format ``out`` asks for into ``stage`` (NetCDF first, see write_run)."""
     steps = [f for f in FORMAT_ORDER if f in out.formats]
-    # The NetCDF (HDF5 chunks deflated in threads) and the GeoTIFFs (GDAL) are written in
-    # worker threads while the pictures, zones and hand-offs are drawn in this one: HDF5,
-    # zlib, GDAL and PIL's PNG encoder release the GIL, so the writers overlap (issue 13).
+    # Issue 13: two writer threads take, in this order, the NetCDF (HDF5 chunks deflated in
+    # threads), the GeoTIFFs (GDAL) one scenario at a time, the hillshade, the zones and the
+    # AvaFrame hand-off, while this thread draws the pictures (matplotlib, the longest
+    # chain): whichever thread is free takes the next job.
     with ThreadPoolExecutor(max_workers=2, thread_name_prefix="writer") as pool:
         background: list[Future[None]] = []
         if "netcdf" in steps and not (stage / "hazard.nc").exists():
             background.append(
                 pool.submit(_write_netcdf, ds, stage / "hazard.nc", out.netcdf_compression)
             )
-        if "geotiff" in steps:
-            background.append(pool.submit(_timed_format, ds, "geotiff", stage, out, summary))
-        if "geotiff" in steps:  # beside the writers: the core the NetCDF frees early
-            with step("wrote the hillshade"):
-                write_hillshade(ds, stage)
-        others = [f for f in steps if f not in ("netcdf", "geotiff")]
-        for fmt in tqdm(others, desc="writing", disable=None, leave=False):
-            _timed_format(ds, fmt, stage, out, summary)
-        for future in background:
+        queued = pool.submit(_queue_geotiffs, pool, ds, stage, out) if "geotiff" in steps else None
+        if "geotiff" in steps:  # the base of hazardmap.qgs
+            background.append(pool.submit(_timed_hillshade, ds, stage))
+        if "gpkg" in steps:
+            background.append(pool.submit(_timed_format, ds, "gpkg", stage, out, summary))
+        avaframe = pool.submit(_write_avaframe, ds, stage, out) if "avaframe" in steps else None
+        if "png" in steps:
+            _timed_format(ds, "png", stage, out, summary)
+        for future in [*background, *(queued.result() if queued else [])]:
             future.result()
+        for scen, text in (avaframe.result() if avaframe else {}).items():  # issue 14
+            summary["scenarios"].setdefault(scen, {})["avaframe"] = text
     if "netcdf" in steps and "geotiff" not in steps:  # issue 14: bands named by scenario
         views = {*scenario_geotiff_layers(ds, out.geotiff_layers), "change"}
         with step("wrote the band views"):
@@ -231,7 +300,9 @@ def write_hillshade(ds: xr.Dataset, stage: Path) -> None:
     shade = ds["elevation"].copy(data=hillshade_strips(ds["elevation"], cell_sizes(ds)))
     shade.name = "hillshade"
     shade.attrs = {"long_name": "hillshade (sun from NW, 45°)", "units": "1"}
-    geotiff.write_geotiff(shade, stage / "terrain" / "hillshade.tif", geotiff.run_tags(ds))
+    geotiff.write_geotiff(
+        shade, stage / "terrain" / "hillshade.tif", geotiff.run_tags(ds), run_grid(ds)
+    )
 
 
 def hillshade_strips(dem: xr.DataArray, sizes: CellSizes) -> npt.NDArray[np.float32]:
@@ -258,9 +329,55 @@ def _write_format(
         write_pngs(ds, stage, stats)
     elif fmt == "gpkg":
         write_zones_gpkg(ds, stage / "zones.gpkg", out.min_zone_area_m2)
-    elif fmt == "avaframe":  # issue 14: options; what was written or skipped -> summary
-        for scen, text in write_avaframe_all(ds, stage / "avaframe", out.avaframe).items():
-            stats.setdefault(scen, {})["avaframe"] = text
+
+
+def _timed_hillshade(ds: xr.Dataset, stage: Path) -> None:
+    with step("wrote the hillshade"):
+        write_hillshade(ds, stage)
+
+
+def _write_avaframe(ds: xr.Dataset, stage: Path, out: OutputConfig) -> dict[str, str]:
+    """The AvaFrame hand-off; what was written or skipped per scenario (for the summary)."""
+    with step("wrote avaframe"):
+        return write_avaframe_all(ds, stage / "avaframe", out.avaframe)
+
+
+def _queue_geotiffs(
+    pool: ThreadPoolExecutor, ds: xr.Dataset, stage: Path, out: OutputConfig
+) -> list[Future[None]]:
+    """Make the GeoTIFF jobs (the statistics burst runs here, in a writer thread, not in
+    the one drawing the pictures) and queue them in ``pool``."""
+    start = time.perf_counter()
+    jobs = geotiff_jobs(ds, stage, out.geotiff_layers)
+    if ds.sizes.get("y", 0) * ds.sizes.get("x", 0) > geotiff.SMALL_COG_CELLS:
+        # a large layer is held uncompressed while it is encoded: one at a time, as before
+        jobs = [partial(_run_all, jobs)]
+    return _submit_timed(pool, "wrote geotiff", jobs, start)
+
+
+def _run_all(jobs: list[Callable[[], None]]) -> None:
+    for job in jobs:
+        job()
+
+
+def _submit_timed(
+    pool: ThreadPoolExecutor, what: str, jobs: list[Callable[[], None]], start: float
+) -> list[Future[None]]:
+    """Submit ``jobs``; ``what`` is logged with the seconds from ``start`` to the last
+    job's end (as :func:`hazardmap.progress.step` logs a step)."""
+    lock, times = threading.Lock(), {"left": len(jobs), "start": start}
+
+    def run(job: Callable[[], None]) -> None:
+        try:
+            job()
+        finally:
+            with lock:
+                times["left"] -= 1
+                if times["left"] == 0:
+                    seconds = time.perf_counter() - times["start"]
+                    logging.getLogger("hazardmap.progress").info("%s (%.1f s)", what, seconds)
+
+    return [pool.submit(run, job) for job in jobs]
 
 
 FORMAT_ORDER = ("netcdf", "geotiff", "png", "gpkg", "avaframe")
