@@ -45,7 +45,10 @@ class BandStats:
             return
         mean = float(values.mean(dtype=np.float64))
         dev = np.subtract(values, mean, dtype=np.float64)
-        m2 = float(np.dot(dev, dev))
+        # Σ dev² as numpy's pairwise sum, not np.dot: OpenBLAS splits a dot over its threads
+        # (the last digits then depend on the core count) and its idle threads spin on a
+        # core after each call, through the rest of the write (session 5)
+        m2 = float(np.square(dev, out=dev).sum())
         total = self.count + n
         delta = mean - self.mean
         self.mean += delta * n / total
