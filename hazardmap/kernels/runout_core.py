@@ -197,10 +197,10 @@ def sort_children(zd: F64, fl: F64, rows: I64, cols: I64, n: int) -> None:
 
 # links = (parent entry, next link or -1)
 E_ROW, E_COL, E_PARENT, E_HEAD, E_FIRST = 0, 1, 2, 3, 4
-#: A path's visit tables (ent_i, ent_f, links) and its visits' scratch (float, int).
-Store = tuple[I64, F64, I64, F64, I64]
 E_FLUX, E_ZD, E_DIST, E_DEP, E_FP, E_SL = 0, 1, 2, 3, 4, 5
 N_ENT_F = 6
+#: A path's visit tables (ent_i, ent_f, links) and its visits' scratch (float, int).
+Store = tuple[I64, F64, I64, F64, I64]
 # Fields of the accumulated output stack (``route_all``'s return value).
 # O_ROUTED: 1 on a release cell that was routed (not skipped as dominated). O_FP, O_SL
 # hold tangents until ``angles_from_tangents``.

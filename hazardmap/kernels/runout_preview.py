@@ -25,7 +25,7 @@ from numba import njit
 from hazardmap.kernels.runout_core import (
     Store,
     neighbour_spacing,
-    route_release_cell,
+    route_path,
     visit_tables,
 )
 from hazardmap.kernels.runout_loop import (
@@ -83,10 +83,10 @@ def plan(
 @njit(cache=True, nogil=True)
 def route_into(
     r0: int, c0: int, grid: tuple[F64, Bool], sp: tuple[F64, F64, F64], par: F64, slot: Slot
-) -> int:
-    """Route the release cell at (r0, c0) into ``slot``; its visits, or −1 if the slot is
-    too small. Releases the GIL."""
-    return route_release_cell(r0, c0, grid[0], grid[1], sp, par, slot[1], slot[0])
+) -> tuple[Store, int]:
+    """Route the release cell at (r0, c0) into ``slot`` (:func:`route_path`: larger tables
+    if the path outgrows them): the tables used and the visits. Releases the GIL."""
+    return route_path(r0, c0, grid[0], grid[1], sp, par, slot[1], slot[0])
 
 
 def new_slot(cap: int, shape: tuple[int, int]) -> Slot:
@@ -94,7 +94,7 @@ def new_slot(cap: int, shape: tuple[int, int]) -> Slot:
     return visit_tables(cap), np.full(shape, -1, np.int64)
 
 
-RouteFn = Callable[[int, Slot], int]
+RouteFn = Callable[[int, Slot], tuple[Store, int]]
 
 
 class _Ahead:
@@ -127,10 +127,8 @@ class _Ahead:
         slot = self.free.pop() if self.free else new_slot(SLOT_VISITS, self.shape)
         self.cv.release()
         try:
-            n = self.run(c, slot)
-            while n < 0:  # the path outgrew the slot: a larger one
-                slot = new_slot(2 * slot[0][0].shape[0], self.shape)
-                n = self.run(c, slot)
+            store, n = self.run(c, slot)
+            slot = (store, slot[1])  # the tables grow when a path outgrows them
         finally:
             self.cv.acquire()
         self.busy.discard(c)
@@ -210,8 +208,9 @@ def route_preview(
     out, dom, listing = state
     sp = (spacing[0], spacing[1], neighbour_spacing(spacing[0], spacing[1]))
 
-    def run(c: int, slot: Slot) -> int:
-        return int(route_into(int(rows[c]), int(cols[c]), (dem, valid), sp, par, slot))
+    def run(c: int, slot: Slot) -> tuple[Store, int]:
+        store, n = route_into(int(rows[c]), int(cols[c]), (dem, valid), sp, par, slot)
+        return store, int(n)
 
     ahead = _Ahead(2 * n_threads, shape, run)
     window = np.empty(2 * n_threads, np.int64)

@@ -17,6 +17,7 @@ from test_runout_speed import CELL_M, assert_bit_identical, bowl_slope
 
 from hazardmap.kernels import runout_preview
 from hazardmap.kernels.runout import release_order, runout
+from hazardmap.kernels.runout_core import Store
 from hazardmap.kernels.runout_skip import kth_listed, listed_tree, unlist
 
 
@@ -78,9 +79,9 @@ def _ahead_with_worker(
 def test_ahead__paths_taken_in_order_whoever_routes_them() -> None:
     routed: list[int] = []
 
-    def run(c: int, slot: runout_preview.Slot) -> int:
+    def run(c: int, slot: runout_preview.Slot) -> tuple[Store, int]:
         routed.append(c)
-        return 10 * c + 1
+        return slot[0], 10 * c + 1
 
     ahead, worker = _ahead_with_worker(run)
     try:
@@ -95,10 +96,10 @@ def test_ahead__paths_taken_in_order_whoever_routes_them() -> None:
 
 
 def test_ahead__a_failing_path_raises_in_the_main_thread() -> None:
-    def run(c: int, slot: runout_preview.Slot) -> int:
+    def run(c: int, slot: runout_preview.Slot) -> tuple[Store, int]:
         if c == 1:
             raise RuntimeError("path 1 failed")
-        return 1
+        return slot[0], 1
 
     ahead, worker = _ahead_with_worker(run)
     try:
