@@ -39,30 +39,20 @@ _SUM_FIELDS = np.array([O_ROUT, O_DEP, O_COUNT, O_ROUTED], dtype=np.int64)
 
 
 @njit(cache=True)
-def combine_cell(stacks: F64, r: int, c: int, out: F64) -> None:
-    """Combine the chunks' values of one cell into ``out[r, c]``."""
-    out[r, c] = stacks[0, r, c]
-    for k in range(1, stacks.shape[0]):
-        for f in _MAX_FIELDS:
-            out[r, c, f] = max(out[r, c, f], stacks[k, r, c, f])
-        for f in _SUM_FIELDS:
-            out[r, c, f] += stacks[k, r, c, f]
-        zd = stacks[k, r, c, O_ZONE_ZD]
-        zone = stacks[k, r, c, O_ZONE]
-        best = out[r, c, O_ZONE_ZD]
-        if zd > best or (zd == best and zd >= 0.0 and zone < out[r, c, O_ZONE]):
-            out[r, c, O_ZONE_ZD] = zd
-            out[r, c, O_ZONE] = zone
-
-
-@njit(cache=True)
-def combine_stacks(stacks: F64) -> F64:
-    """The output stack of all chunks together, (n_chunks, ny, nx, N_OUT) -> (ny, nx, N_OUT)."""
-    out = np.empty(stacks.shape[1:])
-    for r in range(stacks.shape[1]):
-        for c in range(stacks.shape[2]):
-            combine_cell(stacks, r, c, out)
-    return out
+def combine_into(out: F64, other: F64) -> None:
+    """Fold the output stack of a later chunk, ``other``, into ``out`` (in place)."""
+    for r in range(out.shape[0]):
+        for c in range(out.shape[1]):
+            for f in _MAX_FIELDS:
+                out[r, c, f] = max(out[r, c, f], other[r, c, f])
+            for f in _SUM_FIELDS:
+                out[r, c, f] += other[r, c, f]
+            zd = other[r, c, O_ZONE_ZD]
+            zone = other[r, c, O_ZONE]
+            best = out[r, c, O_ZONE_ZD]
+            if zd > best or (zd == best and zd >= 0.0 and zone < out[r, c, O_ZONE]):
+                out[r, c, O_ZONE_ZD] = zd
+                out[r, c, O_ZONE] = zone
 
 
 def route_parallel(
@@ -92,8 +82,10 @@ def route_parallel(
         return stack
 
     with ThreadPoolExecutor(max_workers=n_chunks) as pool:
-        stacks = np.stack(list(pool.map(chunk, range(n_chunks))))
-    return combine_stacks(stacks)
+        stacks = list(pool.map(chunk, range(n_chunks)))
+    for other in stacks[1:]:  # in chunk order, so the sums round the same way every run
+        combine_into(stacks[0], other)
+    return stacks[0]
 
 
 def chunk_ids(zones: I64, n_chunks: int, by_zone: bool) -> I64:
