@@ -24,6 +24,7 @@ from rasterio._err import CPLE_BaseError
 from hazardmap.exceptions import GridError, InputDataError
 from hazardmap.fields.grid import north_up_transform
 from hazardmap.io.opener import open_raster
+from hazardmap.kernels.fused import finite_range
 
 log = logging.getLogger(__name__)
 
@@ -219,13 +220,11 @@ class ValueStats:
 
     @staticmethod
     def of_values(values: npt.NDArray[np.floating[Any]]) -> ValueStats:
-        """Statistics of values already converted (NaN nodata): count and range only."""
-        finite = values[np.isfinite(values)]
+        """Statistics of values already converted (NaN nodata): count and range only (one
+        compiled pass in threads, no copy of the finite values)."""
+        n, lo, hi = finite_range(values)
         empty = ValueStats.empty()
-        if finite.size == 0:
-            return empty
-        lo, hi = float(finite.min()), float(finite.max())
-        return replace(empty, n_valid=int(finite.size), lo=lo, hi=hi)
+        return replace(empty, n_valid=n, lo=lo, hi=hi) if n else empty
 
     def merge(self, other: ValueStats) -> ValueStats:
         return ValueStats(

@@ -25,8 +25,7 @@ from hazardmap.fields.hazard import ConnectivityParams, layer_attrs, scenario_da
 from hazardmap.fields.layers import CATEGORICAL, STANDARD_LAYERS, cf_attrs
 from hazardmap.fields.probability import trigger_probability_field
 from hazardmap.fields.runout import RunoutParams, runout_dataset  # issue 16
-from hazardmap.io.band import ValueStats
-from hazardmap.io.dem import check_dem_shape, check_dem_stats
+from hazardmap.io.dem import check_dem_values
 from hazardmap.io.depth import check_depth_values, depth_array
 from hazardmap.kernels import fused as kfused
 from hazardmap.kernels.extent import ExtentSpec
@@ -35,15 +34,6 @@ from hazardmap.mapping.inputs import DepthInput, ScenarioInput
 from hazardmap.workflow import WindSpec
 
 log = logging.getLogger(__name__)
-
-
-def check_dem_array(values: npt.NDArray[np.floating[Any]], source: str) -> None:
-    """``io.dem.check_dem_values`` (no range check) with the count and range of the finite
-    values from one compiled pass in threads, not a compressed copy (issue 13)."""
-    check_dem_shape((int(values.shape[0]), int(values.shape[1])), source)
-    n, lo, hi = kfused.finite_range(values)
-    stats = replace(ValueStats.empty(), n_valid=n, lo=lo, hi=hi) if n else ValueStats.empty()
-    check_dem_stats(stats, source, check_range=False)
 
 
 def terrain_dataset(dem: xr.DataArray, sizes: CellSizes) -> xr.Dataset:
@@ -310,7 +300,7 @@ def map_hazard(
         raise InputDataError("no scenarios: give at least one depth")
     crs = grid_crs(dem)
     if not is_lazy(dem):
-        check_dem_array(np.asarray(dem.values), "array passed to map_hazard")
+        check_dem_values(np.asarray(dem.values), "array passed to map_hazard", check_range=False)
     inputs = {name: _as_input(v) for name, v in depths.items()}
     run = _make_run(
         dem, inputs, density_kg_m3, tau_star_pa, connectivity, layers, forest, roughness, runout

@@ -10,14 +10,9 @@ from hazardmap.fields.backend import is_lazy
 from hazardmap.fields.grid import cell_sizes
 from hazardmap.fields.hazard import ConnectivityParams
 from hazardmap.fields.layers import STANDARD_LAYERS
+from hazardmap.io.dem import check_dem_values
 from hazardmap.mapping.coords import _stack_scenarios
-from hazardmap.mapping.core import (
-    _Run,
-    _scenario_layers,
-    _WindCache,
-    check_dem_array,
-    terrain_dataset,
-)
+from hazardmap.mapping.core import _Run, _scenario_layers, _WindCache, terrain_dataset
 from hazardmap.mapping.inputs import ScenarioInput
 
 
@@ -39,7 +34,7 @@ class StepMapper:
         layers: tuple[str, ...] = STANDARD_LAYERS,
     ) -> None:
         if not is_lazy(dem):
-            check_dem_array(np.asarray(dem.values), "DEM of the time series")
+            check_dem_values(np.asarray(dem.values), "DEM of the time series", check_range=False)
         sizes = cell_sizes(dem)
         terrain = terrain_dataset(dem, sizes)
         # chunked: the terrain computed once and kept (three grids), not once per step

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -67,16 +69,26 @@ def test_scenario_into__thresholds_compare_as_numpy() -> None:
         assert not np.array_equal(weak, strong)
 
 
+def _copied_range(values: np.ndarray) -> ValueStats:
+    """Count and range of the finite values as numpy gives them from a copy of those values."""
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return ValueStats.empty()
+    return replace(
+        ValueStats.empty(), n_valid=int(finite.size), lo=float(finite.min()), hi=float(finite.max())
+    )
+
+
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
 def test_finite_range__as_value_stats(dtype: type[np.floating]) -> None:
     rng = np.random.default_rng(2)
     z = (rng.normal(1500.0, 400.0, (301, 207))).astype(dtype)
     z[rng.random(z.shape) < 0.1] = np.nan
     z[5, 5], z[9, 100] = np.inf, -np.inf
-    ref = ValueStats.of_values(z)
+    ref = _copied_range(z)
     assert fused.finite_range(z, threads=2) == (ref.n_valid, ref.lo, ref.hi)
     nan = np.full((40, 30), np.nan, dtype)
-    empty = ValueStats.of_values(nan)
+    empty = _copied_range(nan)
     assert fused.finite_range(nan) == (empty.n_valid, empty.lo, empty.hi)
 
 
@@ -114,5 +126,5 @@ def test_finite_range__integer_and_big_endian_grids() -> None:
     assert fused.finite_range(z) == (600, 0.0, 599.0)
     zb = (z.astype(np.float64) - 7.5).astype(">f8")
     zb[0, 0] = np.nan
-    ref = ValueStats.of_values(zb)
+    ref = _copied_range(zb)
     assert fused.finite_range(zb) == (ref.n_valid, ref.lo, ref.hi)
