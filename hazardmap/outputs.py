@@ -21,7 +21,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from functools import partial
 from pathlib import Path
@@ -48,12 +48,14 @@ from hazardmap.io.geotiff_run import (
     run_grid,
 )
 from hazardmap.io.jsonfile import write_json
+from hazardmap.io.map_info import map_info
 from hazardmap.io.netcdf import open_result
 from hazardmap.io.netcdf_bands import write_band_views
+from hazardmap.io.pictures import Pictures, PictureWorker, draw_pictures, usable_cores
 from hazardmap.io.staging import staged_directory
 from hazardmap.io.vector import write_zones_gpkg
 from hazardmap.kernels.fused_shade import hillshade_into
-from hazardmap.progress import step
+from hazardmap.progress import log_progress, step
 from hazardmap.statistics import all_statistics, summary_dict, write_tables
 from hazardmap.workflow import OutputConfig, Workflow
 
@@ -172,87 +174,106 @@ def _decimated(ds: xr.Dataset) -> xr.Dataset:
     return result
 
 
-def write_pngs(ds: xr.Dataset, stage: Path, stats: dict[str, dict[str, Any]]) -> None:
-    """Quicklooks per scenario, and comparison plots (from the summary's ``stats``)."""
-    # matplotlib is imported only when pictures are asked for (it costs ~0.5 s at start-up)
-    from hazardmap.io.comparison_plots import area_plot, small_multiples
-    from hazardmap.io.quicklook import map_info, quicklook, stress_ratio_map
-
+def picture_inputs(ds: xr.Dataset, stage: Path, stats: dict[str, dict[str, Any]]) -> Pictures:
+    """What the run's pictures are drawn from: maps decimated to :data:`PNG_MAX_PIXELS`,
+    the hillshade, the scenarios' map information and the summary's ``stats``."""
     small = _decimated(ds)
-    sizes = cell_sizes(small)
-    shade = ft.hillshade(small["elevation"].load(), sizes)
-    b = ds.rio.bounds()
-    extent = (b[0], b[2], b[1], b[3])
-    width_m = float(cell_sizes(ds).dx_m.mean() * ds.sizes["x"])
+    shade = ft.hillshade(small["elevation"].load(), cell_sizes(small))
     names = [str(s) for s in ds["scenario"].values]
-    classes = {n: np.asarray(small["hazard_class"].sel(scenario=n).values) for n in names}
-    for scen in names:
-        (stage / scen).mkdir(exist_ok=True)
-        quicklook(
-            shade,
-            classes[scen],
-            extent,
-            width_m,
-            f"{scen}: hazard classes",
-            stage / scen / "quicklook.png",
-            info=map_info(ds, scen),
-        )
-        if "stress_ratio" in ds:
+    ratios = {}
+    if "stress_ratio" in ds:
+        step = ds.sizes["x"] // small.sizes["x"] or 1
+        for scen in names:
             ratio = ds["stress_ratio"].sel(scenario=scen)
             if small is not ds:
-                step = ds.sizes["x"] // small.sizes["x"] or 1
                 ratio = ratio.isel(y=slice(None, None, step), x=slice(None, None, step))
                 ratio = ratio[: shade.shape[0], : shade.shape[1]]
-            stress_ratio_map(
-                shade,
-                np.asarray(ratio.values),
-                extent,
-                width_m,
-                f"{scen}: stress ratio τ/τ*",
-                stage / scen / "stress_ratio.png",
-                info=map_info(ds, scen),
-            )
-    if len(names) >= 2:
-        depth = [float(v) for v in ds["depth_mean_m"].values] if "depth_mean_m" in ds else None
-        area_plot(stats, depth, stage / "comparison_areas.png")
-        small_multiples(
-            shade,
-            classes,
-            extent,
-            stage / "comparison_maps.png",
-            width_m=width_m,
-            geographic=bool(grid_crs(ds).is_geographic),
-            footer=map_info(ds, names[0]).footer(),
-        )
-    if "time" in ds.coords and len(names) >= 2:  # issue 17: a time-series run
-        from hazardmap.io.series_plots import series_area_plot
-
-        series_area_plot(np.asarray(ds["time"].values), stats, names, stage / "series_areas.png")
+            ratios[scen] = np.asarray(ratio.values)
+    b = ds.rio.bounds()
+    return Pictures(
+        stage=stage,
+        shade=np.asarray(shade),
+        classes={n: np.asarray(small["hazard_class"].sel(scenario=n).values) for n in names},
+        ratios=ratios,
+        infos={n: map_info(ds, n) for n in names},
+        extent=(b[0], b[2], b[1], b[3]),
+        width_m=float(cell_sizes(ds).dx_m.mean() * ds.sizes["x"]),
+        geographic=bool(grid_crs(ds).is_geographic),
+        stats=stats,
+        depths_m=[float(v) for v in ds["depth_mean_m"].values] if "depth_mean_m" in ds else None,
+        times=np.asarray(ds["time"].values) if "time" in ds.coords else None,
+    )
 
 
-def prefetch_pictures(formats: Iterable[str]) -> None:
-    """Import matplotlib and the picture writers in a daemon thread when PNGs are asked for
-    (issue 13): ~1 s of imports, run while the runout's threads leave a core partly idle
-    instead of on the thread that draws the pictures (errors resurface there)."""
-    if "png" in formats:
-        threading.Thread(target=_import_pictures, name="prefetch", daemon=True).start()
+def write_pngs(ds: xr.Dataset, stage: Path, stats: dict[str, dict[str, Any]]) -> None:
+    """Quicklooks per scenario, and comparison plots (from the summary's ``stats``), drawn
+    in this process."""
+    draw_pictures(picture_inputs(ds, stage, stats))
 
 
-def _import_pictures() -> None:
-    try:
-        import hazardmap.io.comparison_plots
-        import hazardmap.io.quicklook  # noqa: F401
-    except Exception:  # imported again, and raised, where they are drawn
-        log.debug("prefetching the picture writers failed", exc_info=True)
+def start_pictures(formats: Iterable[str]) -> PictureWorker | None:
+    """Issue 13: the worker process that will draw the pictures, started now so that it
+    imports matplotlib while the scenarios are mapped (:mod:`hazardmap.io.pictures`);
+    None when no PNG is asked for or on one core (then they are drawn in the run's
+    process)."""
+    if "png" not in formats or usable_cores() < 2:
+        return None
+    return PictureWorker.start()
 
 
-def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str, Any]) -> None:
-    """Write every format ``out`` asks for into ``stage`` (NetCDF first, see write_run)."""
+def write_all(
+    ds: xr.Dataset,
+    out: OutputConfig,
+    stage: Path,
+    summary: dict[str, Any],
+    pictures: PictureWorker | None = None,
+) -> None:
+    """Write every format ``out`` asks for into ``stage`` (NetCDF first, see write_run);
+    the PNGs by ``pictures`` (:func:`start_pictures`; stopped here) if given."""
     steps = [f for f in FORMAT_ORDER if f in out.formats]
+    try:
+        if "png" in steps and pictures is not None:
+            pictures.draw(picture_inputs(ds, stage, summary["scenarios"]))
+        _write_formats(ds, out, stage, summary, steps, pictures is None)
+        _write_project_and_tables(ds, out, stage, summary, steps)
+        if "png" in steps and pictures is not None:  # the worker drew meanwhile
+            log_progress("wrote png", pictures.wait())
+    finally:
+        if pictures is not None:
+            pictures.stop()
+
+
+def _write_project_and_tables(
+    ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str, Any], steps: Sequence[str]
+) -> None:
+    """What is written from the other formats' files: band views, the QGIS project, the
+    tables and ``summary.json``."""
+    if "netcdf" in steps and "geotiff" not in steps:  # issue 14: bands named by scenario
+        views = {*scenario_geotiff_layers(ds, out.geotiff_layers), "change"}
+        with step("wrote the band views"):
+            write_band_views(stage / "hazard.nc", views)
+    if "geotiff" in steps:
+        from hazardmap.io.qgis_project import write_run_project
+
+        with step("wrote the QGIS project"):
+            write_run_project(ds, stage)
+    write_tables(summary, stage, ds.sizes.get("scenario", 0))
+    write_json(summary, stage / "summary.json")
+
+
+def _write_formats(
+    ds: xr.Dataset,
+    out: OutputConfig,
+    stage: Path,
+    summary: dict[str, Any],
+    steps: Sequence[str],
+    png_here: bool,
+) -> None:
     # Issue 13: two writer threads take, in this order, the NetCDF (HDF5 chunks deflated in
     # threads), the GeoTIFFs (GDAL) one scenario at a time, the hillshade, the zones and the
     # AvaFrame hand-off, while this thread draws the pictures (matplotlib, the longest
-    # chain): whichever thread is free takes the next job.
+    # chain) unless a worker process draws them: whichever thread is free takes the next
+    # job.
     with ThreadPoolExecutor(max_workers=2, thread_name_prefix="writer") as pool:
         background: list[Future[None]] = []
         if "netcdf" in steps and not (stage / "hazard.nc").exists():
@@ -265,23 +286,12 @@ def write_all(ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str,
         if "gpkg" in steps:
             background.append(pool.submit(_timed_format, ds, "gpkg", stage, out, summary))
         avaframe = pool.submit(_write_avaframe, ds, stage, out) if "avaframe" in steps else None
-        if "png" in steps:
+        if "png" in steps and png_here:
             _timed_format(ds, "png", stage, out, summary)
         for future in [*background, *(queued.result() if queued else [])]:
             future.result()
         for scen, text in (avaframe.result() if avaframe else {}).items():  # issue 14
             summary["scenarios"].setdefault(scen, {})["avaframe"] = text
-    if "netcdf" in steps and "geotiff" not in steps:  # issue 14: bands named by scenario
-        views = {*scenario_geotiff_layers(ds, out.geotiff_layers), "change"}
-        with step("wrote the band views"):
-            write_band_views(stage / "hazard.nc", views)
-    if "geotiff" in steps:
-        from hazardmap.io.qgis_project import write_run_project
-
-        with step("wrote the QGIS project"):
-            write_run_project(ds, stage)
-    write_tables(summary, stage, ds.sizes.get("scenario", 0))
-    write_json(summary, stage / "summary.json")
 
 
 def _timed_format(
@@ -374,8 +384,7 @@ def _submit_timed(
             with lock:
                 times["left"] -= 1
                 if times["left"] == 0:
-                    seconds = time.perf_counter() - times["start"]
-                    logging.getLogger("hazardmap.progress").info("%s (%.1f s)", what, seconds)
+                    log_progress(what, time.perf_counter() - times["start"])
 
     return [pool.submit(run, job) for job in jobs]
 
@@ -390,12 +399,14 @@ def write_run(
     overwrite: bool,
     start: float,
     run_log: Callable[[], str] | None = None,
+    pictures: PictureWorker | None = None,
 ) -> dict[str, Any]:
     """Add change layers, summarise and write a workflow's outputs atomically.
 
     A lazy (chunked) Dataset is computed exactly once: streamed block by block into
     ``hazard.nc`` (a hidden temporary one if NetCDF was not asked for), which is then reopened
-    lazily for the GeoTIFFs, pictures and statistics.
+    lazily for the GeoTIFFs, pictures and statistics. ``pictures``: the worker that draws
+    the PNGs (:func:`start_pictures`), if any.
     """
     ds = with_changes(ds, list(wf.compare_pairs))
     with staged_directory(out_dir, overwrite) as stage:
@@ -406,7 +417,7 @@ def write_run(
             _write_netcdf(ds, nc, wf.output.netcdf_compression)
             ds = open_result(nc, chunks)
         summary = summarise(ds, wf, time.perf_counter() - start)
-        write_all(ds, wf.output, stage, summary)
+        write_all(ds, wf.output, stage, summary, pictures)
         if wf.output.per_tile and wf.dem.tiles and "geotiff" in wf.output.formats:
             geotiff.cut_run_to_tiles(stage, list(wf.dem.tiles))
         ds.close()

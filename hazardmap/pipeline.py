@@ -39,7 +39,7 @@ from hazardmap.io.opener import open_raster
 from hazardmap.io.staging import check_target
 from hazardmap.io.tiles import build_vrt
 from hazardmap.mapping import DepthInput, ScenarioInput, depth_on_grid, map_hazard
-from hazardmap.outputs import prefetch_pictures, write_run
+from hazardmap.outputs import start_pictures, write_run
 from hazardmap.progress import collect_run_log, step
 from hazardmap.run_memory import (
     RunMemory,
@@ -300,11 +300,15 @@ def run_workflow(
                 wf, dem, inputs, _run_attrs(wf), out_dir, overwrite, start, run_log.text
             )
             return RunResult(out_dir, summary, time.perf_counter() - start)
-        prefetch_pictures(wf.output.formats)  # issue 13: matplotlib imported while mapping
-        with step(f"read the inputs and mapped {len(wf.scenarios)} scenarios"):
-            ds = map_workflow(wf, chunks, dem)
-        wf = expand_series(wf)  # issue 17: a depth time series -> one scenario per step
-        summary = write_run(ds, wf, out_dir, overwrite, start, run_log.text)
+        pictures = start_pictures(wf.output.formats)  # issue 13: imports while we map
+        try:
+            with step(f"read the inputs and mapped {len(wf.scenarios)} scenarios"):
+                ds = map_workflow(wf, chunks, dem)
+            wf = expand_series(wf)  # issue 17: a depth time series -> one scenario per step
+            summary = write_run(ds, wf, out_dir, overwrite, start, run_log.text, pictures)
+        finally:
+            if pictures is not None:
+                pictures.stop()
     return RunResult(out_dir, summary, time.perf_counter() - start)
 
 

@@ -31,7 +31,12 @@ def step(what: str) -> Iterator[None]:
     try:
         yield
     finally:
-        log.info("%s (%.1f s)", what, time.perf_counter() - start)
+        log_progress(what, time.perf_counter() - start)
+
+
+def log_progress(what: str, seconds: float) -> None:
+    """Log a step that ended ``seconds`` after it began, as :func:`step` does."""
+    log.info("%s (%.1f s)", what, seconds)
 
 
 def _version(name: str) -> str:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-import threading
 from pathlib import Path
 
 import pytest
@@ -12,6 +10,7 @@ import xarray as xr
 from hazardmap import outputs
 from hazardmap.fields.change import with_changes
 from hazardmap.fields.layers import ALL_LAYERS
+from hazardmap.io.pictures import usable_cores
 from hazardmap.mapping import map_hazard
 from hazardmap.synthetic import synthetic_dem
 from hazardmap.workflow import OutputConfig
@@ -58,20 +57,41 @@ def test_write_all__avaframe_status_in_the_summary(ds: xr.Dataset, tmp_path: Pat
     assert (tmp_path / "avaframe" / "hs60" / "Inputs" / "dem.asc").is_file()
 
 
-def test_prefetch_pictures__a_thread_only_when_pngs_are_asked_for() -> None:
-    def prefetching() -> list[threading.Thread]:
-        return [t for t in threading.enumerate() if t.name == "prefetch"]
+def test_start_pictures__a_worker_only_when_pngs_are_asked_for() -> None:
+    assert outputs.start_pictures(("netcdf", "geotiff")) is None
+    worker = outputs.start_pictures(("netcdf", "png"))
+    try:
+        if usable_cores() < 2:
+            assert worker is None
+        else:
+            assert worker is not None
+    finally:
+        if worker is not None:
+            worker.stop()
 
-    for t in prefetching():
-        t.join()
-    outputs.prefetch_pictures(("netcdf", "geotiff"))
-    assert prefetching() == []
-    outputs.prefetch_pictures(("netcdf", "png"))
-    started = prefetching()
-    for t in started:
-        t.join(timeout=60)
-    assert "hazardmap.io.quicklook" in sys.modules
-    assert "hazardmap.io.comparison_plots" in sys.modules
+
+def test_write_all__pictures_by_the_worker_are_those_drawn_here(
+    ds: xr.Dataset, tmp_path: Path
+) -> None:
+    """The worker process draws the same PNGs, byte for byte, as write_pngs in this process
+    (one matplotlib, one PNG encoder), and the run's other files do not change."""
+    if usable_cores() < 2:
+        pytest.skip("the picture worker runs on two cores or more")
+    out = OutputConfig(formats=("geotiff", "png"))
+    here, there = tmp_path / "here", tmp_path / "there"
+    here.mkdir(), there.mkdir()
+    summary = outputs.summarise(ds, None, 1.0)
+    outputs.write_all(ds, out, here, dict(summary, scenarios=dict(summary["scenarios"])))
+    worker = outputs.start_pictures(out.formats)
+    assert worker is not None
+    outputs.write_all(ds, out, there, summary, worker)
+    a, b = _files(here), _files(there)
+    pngs = [name for name in a if name.endswith(".png")]
+    assert len(pngs) == 3 * 2 + 2  # quicklook and stress ratio per scenario, comparisons
+    assert a.keys() == b.keys()
+    for name in a:
+        if name != "summary.json":
+            assert a[name] == b[name], name
 
 
 def test_queue_geotiffs__large_layers_one_at_a_time(

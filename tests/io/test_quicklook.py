@@ -16,10 +16,9 @@ from PIL import Image
 from pyproj import Geod
 
 from hazardmap.fields.layers import CLASS_COLOURS, STRESS_RATIO_RAMP
+from hazardmap.io.map_info import MapInfo, map_info
 from hazardmap.io.quicklook import (
     MAP_CLASSES,
-    MapInfo,
-    map_info,
     metres_per_degree_longitude,
     quicklook,
     stress_ratio_cmap,

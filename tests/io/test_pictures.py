@@ -1,0 +1,124 @@
+"""Issue 13: the picture worker process (``hazardmap.io.pictures``)."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import pytest
+import xarray as xr
+from PIL import Image
+
+from hazardmap import outputs
+from hazardmap.exceptions import OutputError
+from hazardmap.io.pictures import Pictures, PictureWorker, draw_pictures, usable_cores
+from hazardmap.mapping import map_hazard
+from hazardmap.synthetic import synthetic_dem
+
+
+@pytest.fixture(scope="module")
+def ds() -> xr.Dataset:
+    dem = synthetic_dem("valley", shape=(30, 40), slope_deg=35.0)
+    return map_hazard(dem, {"hs40": 0.40, "hs60": 0.60})
+
+
+def _pictures(ds: xr.Dataset, stage: Path) -> Pictures:
+    return outputs.picture_inputs(ds, stage, outputs.summarise(ds, None, 1.0)["scenarios"])
+
+
+def test_worker_draws_what_draw_pictures_draws(ds: xr.Dataset, tmp_path: Path) -> None:
+    (tmp_path / "here").mkdir(), (tmp_path / "there").mkdir()
+    draw_pictures(_pictures(ds, tmp_path / "here"))
+    worker = PictureWorker.start()
+    try:
+        worker.draw(_pictures(ds, tmp_path / "there"))
+        assert worker.wait() > 0.0
+    finally:
+        worker.stop()
+    here = sorted(p.relative_to(tmp_path / "here") for p in (tmp_path / "here").rglob("*.png"))
+    there = sorted(p.relative_to(tmp_path / "there") for p in (tmp_path / "there").rglob("*.png"))
+    assert here == there and len(here) == 2 * 2 + 2
+    for rel in here:
+        assert (tmp_path / "here" / rel).read_bytes() == (tmp_path / "there" / rel).read_bytes()
+        with Image.open(tmp_path / "there" / rel) as im:
+            assert im.format == "PNG" and im.size[0] > 100
+
+
+def test_a_failed_drawing_is_an_output_error_with_the_workers_message(
+    ds: xr.Dataset, tmp_path: Path
+) -> None:
+    pictures = dataclasses.replace(_pictures(ds, tmp_path), stage=tmp_path / "missing" / "dir")
+    worker = PictureWorker.start()
+    try:
+        worker.draw(pictures)
+        with pytest.raises(OutputError, match=r"PNG pictures failed.*FileNotFoundError"):
+            worker.wait()
+    finally:
+        worker.stop()
+    assert not (tmp_path / "missing").exists()
+
+
+def test_stop_before_or_while_drawing_leaves_no_process(ds: xr.Dataset, tmp_path: Path) -> None:
+    idle = PictureWorker.start()
+    idle.stop()  # never sent anything: it ends (EOF or killed)
+    assert idle._proc.returncode is not None
+    busy = PictureWorker.start()
+    busy.draw(_pictures(ds, tmp_path))
+    busy.stop()  # killed if still drawing: nothing runs after stop() returns
+    assert busy._proc.returncode is not None
+    files = {p: p.stat().st_size for p in tmp_path.rglob("*.png")}
+    time.sleep(0.5)
+    assert {p: p.stat().st_size for p in tmp_path.rglob("*.png")} == files
+
+
+def test_a_run_that_fails_while_mapping_stops_its_worker(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from hazardmap import pipeline
+    from hazardmap.exceptions import InputDataError
+    from hazardmap.workflow import load_workflow
+
+    started: list[PictureWorker] = []
+    start = PictureWorker.start
+
+    def record() -> PictureWorker:
+        started.append(start())
+        return started[-1]
+
+    def fail(*args: object) -> None:
+        raise InputDataError("mapping failed on purpose")
+
+    monkeypatch.setattr(PictureWorker, "start", staticmethod(record))
+    monkeypatch.setattr(pipeline, "map_workflow", fail)
+    dem = tmp_path / "dem.tif"
+    synthetic_dem("valley", shape=(30, 40), slope_deg=35.0).rio.to_raster(dem)
+    wf_path, out = tmp_path / "wf.toml", (tmp_path / "out").as_posix()
+    wf_path.write_text(
+        f'[dem]\npath = "{dem.as_posix()}"\n\n[[scenario]]\nname = "hs40"\ndepth_m = 0.4\n\n'
+        f'[output]\ndir = "{out}"\nformats = ["png"]\n'
+    )
+    with pytest.raises(InputDataError, match="on purpose"):
+        pipeline.run_workflow(load_workflow(wf_path))
+    if usable_cores() >= 2:
+        assert len(started) == 1 and started[0]._proc.returncode is not None
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_worker_imports_this_hazardmap_not_the_working_directorys(
+    ds: xr.Dataset, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A ``hazardmap`` package in the working directory (a shared folder, say) is not what
+    the worker runs (``python -P``; this package's directory first on its path)."""
+    trap = tmp_path / "cwd" / "hazardmap"
+    trap.mkdir(parents=True)
+    (trap / "__init__.py").write_text("raise SystemExit('the working directory was imported')\n")
+    monkeypatch.chdir(tmp_path / "cwd")
+    (tmp_path / "out").mkdir()
+    worker = PictureWorker.start()
+    try:
+        worker.draw(_pictures(ds, tmp_path / "out"))
+        worker.wait()
+    finally:
+        worker.stop()
+    assert (tmp_path / "out" / "hs40" / "quicklook.png").is_file()
