@@ -108,14 +108,18 @@ def label_components(mask: Bool, connectivity: kconn.Connectivity) -> I32:
     return np.asarray(labels, dtype=np.int32)
 
 
-def block_tops(dem: F64, zones: I32, stride: int) -> Bool:
+def block_tops(
+    dem: F64, zones: I32, stride: int, order: tuple[npt.NDArray[np.int64], ...] | None = None
+) -> Bool:
     """The highest cell of each zone in each ``stride`` × ``stride`` block of the grid.
 
     Blocks are aligned to the grid's origin (so the choice does not depend on chunks); ties
     in elevation go as in :func:`~hazardmap.kernels.runout.release_order`. Stride 1 gives
-    every release cell; every zone keeps its highest cell at any stride.
+    every release cell; every zone keeps its highest cell at any stride. ``order``: the
+    release order of ``dem`` and ``zones`` if already sorted (the bisection of
+    :func:`routed_cells` sorts once).
     """
-    rows, cols, ids = kr.release_order(dem, zones)  # highest first
+    rows, cols, ids = order if order is not None else kr.release_order(dem, zones)
     nbx = -(-zones.shape[1] // stride)
     nby = -(-zones.shape[0] // stride)
     key = (ids * nby + rows // stride) * nbx + cols // stride
@@ -132,17 +136,18 @@ def routed_cells(dem: F64, zones: I32, params: RunoutParams) -> tuple[Bool, int]
     whose :func:`block_tops` fit the budget; each zone's highest cell if none does.
     """
     lo = params.release_stride
-    routed = block_tops(dem, zones, lo)
+    order = kr.release_order(dem, zones)  # highest first, sorted once for every stride
+    routed = block_tops(dem, zones, lo, order)
     budget = params.max_release_cells
     if budget is None or int(routed.sum()) <= budget:
         return routed, lo
     hi = max(lo + 1, max(zones.shape))
-    best = block_tops(dem, zones, hi)
+    best = block_tops(dem, zones, hi, order)
     if int(best.sum()) > budget:
         return best, hi
     while hi - lo > 1:  # invariant: hi fits, lo does not
         mid = (lo + hi) // 2
-        cand = block_tops(dem, zones, mid)
+        cand = block_tops(dem, zones, mid, order)
         if int(cand.sum()) <= budget:
             hi, best = mid, cand
         else:
