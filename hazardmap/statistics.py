@@ -63,8 +63,10 @@ def bin_sums(idx: npt.NDArray[np.integer[Any]], weights: Any, minlength: int = 0
 
 
 def _uniform(area: npt.NDArray[np.float64]) -> float | None:
-    """The one value of ``area`` if every cell has it, else None."""
-    flat = area.ravel()
+    """The one value of ``area`` if every cell has it, else None (a :func:`strip_area`
+    view: its rows' values only)."""
+    flat = area[:, 0] if area.ndim == 2 and area.shape[1] and area.strides[1] == 0 else area
+    flat = flat.ravel()
     return float(flat[0]) if flat.size and bool(np.all(flat == flat[0])) else None
 
 
@@ -144,8 +146,9 @@ def add_sums(total: dict[str, dict[str, float]], part: dict[str, dict[str, float
             g[k] = g.get(k, 0.0) + v
 
 
-#: Rows per strip when statistics are summed over an in-memory grid.
-STRIP_ROWS = 1024
+#: Rows per strip when statistics are summed over an in-memory grid (the streamed run's
+#: strips, :data:`hazardmap.stream_run.STREAM_ROWS`: the same partial sums).
+STRIP_ROWS = 512
 
 
 def _blocks(da: xr.DataArray) -> list[tuple[slice, slice]]:
@@ -188,8 +191,11 @@ def scenario_statistics(ds: xr.Dataset, name: str, sizes: CellSizes) -> dict[str
 
 
 def strip_area(sizes: CellSizes, rs: slice, shape: tuple[int, ...]) -> npt.NDArray[np.float64]:
-    """Cell areas (m², float64) of the rows ``rs`` of a block of ``shape``."""
-    return np.broadcast_to(sizes.area_m2[rs].reshape(-1, 1), shape).astype(np.float64)
+    """Cell areas (m², float64) of the rows ``rs`` of a block of ``shape``: a read-only
+    view of the rows' areas (a float64 copy per block faulted in ~0.5 GB of fresh pages per
+    8192² scenario; session 6)."""
+    rows = np.asarray(sizes.area_m2[rs], dtype=np.float64).reshape(-1, 1)
+    return np.broadcast_to(rows, shape)
 
 
 def finish_statistics(total: dict[str, dict[str, float]]) -> dict[str, Any]:

@@ -109,7 +109,7 @@ def finite_range(
 _local = threading.local()
 
 
-def _scratch(name: str, shape: tuple[int, ...], dtype: type[np.generic]) -> npt.NDArray[Any]:
+def thread_scratch(name: str, shape: tuple[int, ...], dtype: type[np.generic]) -> npt.NDArray[Any]:
     """A per-thread work array (reused between strips: no fresh pages per strip)."""
     bufs: dict[tuple[str, str], npt.NDArray[Any]] = _local.__dict__.setdefault("bufs", {})
     key = (name, np.dtype(dtype).str)
@@ -155,7 +155,7 @@ def _padded_strip(b: _Block, r0: int, r1: int) -> F32:
     missing rows over the columns present, then the missing columns over every row.
     """
     h, (nrow_z, ncol_z) = r1 - r0, b.z.shape
-    zp = _scratch("zp", (h + 2, b.nx + 2), np.float32)
+    zp = thread_scratch("zp", (h + 2, b.nx + 2), np.float32)
     zr0, zc0 = b.oy + r0 - 1, b.ox - 1  # z index of zp[0, 0]
     lo_r, hi_r = max(zr0, 0), min(zr0 + h + 2, nrow_z)
     lo_c, hi_c = max(zc0, 0), min(zc0 + b.nx + 2, ncol_z)
@@ -204,8 +204,11 @@ def _neg_gradient_strip(b: _Block, r0: int, r1: int) -> tuple[F32, F32]:
     zrows = np.clip(np.arange(b.oy + r0 - 1, b.oy + r1 + 1), 0, b.z.shape[0] - 1)
     den_x = (2.0 * b.dx[zrows]).astype(np.float32)
     den_y = -(8.0 * b.dy[b.oy + r0 : b.oy + r1]).astype(np.float32)
-    rt = _scratch("rt", (h + 2, b.nx), np.float32)
-    gx, gy = _scratch("gx", (h, b.nx), np.float32), _scratch("gy", (h, b.nx), np.float32)
+    rt = thread_scratch("rt", (h + 2, b.nx), np.float32)
+    gx, gy = (
+        thread_scratch("gx", (h, b.nx), np.float32),
+        thread_scratch("gy", (h, b.nx), np.float32),
+    )
     nb.neg_gradient(zp, den_x, den_y, rt, gx, gy)
     _fix_corners(b, zp, r0, r1, gx, gy)
     return gx, gy
@@ -216,7 +219,7 @@ def _slope_aspect_strip(ngx: F32, ngy: F32, slope: F32, aspect: F32) -> None:
 
     |∇z| as glibc's ``hypotf`` (``np.hypot``'s float32 loop), numpy's float32 arctan and
     arctan2, then degrees and [0, 360) as ``kernels.terrain`` (``fused_nb``)."""
-    flat = _scratch("flat", ngx.shape, np.bool_)
+    flat = thread_scratch("flat", ngx.shape, np.bool_)
     nb.hypot_flat(ngx, ngy, slope, flat)
     np.arctan(slope, out=slope)
     np.arctan2(ngx, ngy, out=aspect)
@@ -334,8 +337,8 @@ def scenario_into(
         tau = (
             np.float32(tau_all) if scalar_tau else _cells(_rows(tau_all, r0, r1), shape, np.float64)
         )
-        sin2a = _scratch("sin2a", slope.shape, np.float32)
-        cos_a = _scratch("cos_a", slope.shape, np.float32)
+        sin2a = thread_scratch("sin2a", slope.shape, np.float32)
+        cos_a = thread_scratch("cos_a", slope.shape, np.float32)
         nb.trig_arguments(slope, RADIANS, sin2a, cos_a)
         np.sin(sin2a, out=sin2a)
         np.cos(cos_a, out=cos_a)

@@ -19,8 +19,8 @@ from hazardmap.kernels.fused import (
     Spacing,
     _block,
     _neg_gradient_strip,
-    _scratch,
     run_strips,
+    thread_scratch,
 )
 
 
@@ -45,15 +45,15 @@ def hillshade_into(
 
     def strip(r0: int, r1: int) -> None:
         ngx, ngy = _neg_gradient_strip(b, r0, r1)
-        norm = _scratch("norm", ngx.shape, np.float32)
-        sq = _scratch("sq", ngx.shape, np.float32)
+        norm = thread_scratch("norm", ngx.shape, np.float32)
+        sq = thread_scratch("sq", ngx.shape, np.float32)
         np.multiply(ngx, ngx, out=norm)
         np.add(norm, np.float32(1.0), out=norm)  # 1.0 + gx·gx (float32, as the reference)
         np.multiply(ngy, ngy, out=sq)
         np.add(norm, sq, out=norm)
         np.sqrt(norm, out=norm)
-        shade = _scratch("shade", ngx.shape, np.float64)
-        term = _scratch("term", ngx.shape, np.float64)
+        shade = thread_scratch("shade", ngx.shape, np.float64)
+        term = thread_scratch("term", ngx.shape, np.float64)
         np.multiply(ngx, sin_az, out=shade)  # −gx sin θ (float64)
         np.multiply(shade, cos_alt, out=shade)
         np.add(sin_alt, shade, out=shade)  # sin φ − gx sin θ cos φ
