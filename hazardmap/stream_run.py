@@ -61,12 +61,10 @@ from hazardmap.statistics import (
 )
 from hazardmap.workflow import Workflow
 
-#: Rows per strip: a multiple of the NetCDF chunk (512) and of the statistics' strips (512).
-#: 512, not 1024 (session 6): a float32 strip of an 8192-column grid is then 16 MB, under
-#: glibc's 32 MB mmap limit, so strip temporaries reuse the heap instead of faulting in
-#: fresh pages each strip. With ``statistics.strip_area`` a view (8192² standard job, 4K
-#: pages, same-run A/B): minor faults 2.1–2.2 → 1.3–1.4 million, system time 6.3–6.8 →
-#: 5.0–5.2 s, peak RSS 1.55 → 1.50 GB, wall median 23.5 → 21.0 s.
+#: Rows per strip, a multiple of the NetCDF chunk and of the statistics' strips (512). Not
+#: 1024 (session 6): strip temporaries of 8192 columns stay under glibc's 32 MB mmap limit
+#: and reuse the heap (with ``statistics.strip_area`` a view, 8192² standard job: minor
+#: faults 2.2 → 1.35 million, system time 6.5 → 5.1 s, RSS 1.55 → 1.50 GB, wall −2.5 s).
 STREAM_ROWS = 512
 #: Layers computed in the first pass (the remote-trigger flag and the classes: the second).
 FIRST_PASS = ("snow_depth", "slab_thickness", "shear_stress", "stress_ratio", "triggerable")
