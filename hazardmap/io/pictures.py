@@ -20,6 +20,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -101,6 +102,7 @@ class PictureWorker:
 
     def __init__(self, proc: subprocess.Popen[bytes], errors: IO[bytes]) -> None:
         self._proc, self._errors, self._sent = proc, errors, 0.0
+        self._sender: threading.Thread | None = None
 
     @classmethod
     def start(cls) -> PictureWorker:
@@ -119,13 +121,20 @@ class PictureWorker:
         return cls(proc, errors)
 
     def draw(self, pictures: Pictures) -> None:
-        """Hand ``pictures`` to the child (returns when they are sent, not drawn)."""
-        assert self._proc.stdin is not None
+        """Hand ``pictures`` to the child, from a thread: the pipe takes them as fast as the
+        child reads, and it reads once its imports are done (the run goes on meanwhile)."""
         self._sent = time.perf_counter()
+        self._sender = threading.Thread(
+            target=self._send, args=(pictures,), name="pictures", daemon=True
+        )
+        self._sender.start()
+
+    def _send(self, pictures: Pictures) -> None:
+        assert self._proc.stdin is not None
         try:
             pickle.dump(pictures, self._proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
             self._proc.stdin.close()
-        except BrokenPipeError:  # the child ended early: wait() reports why
+        except (BrokenPipeError, ValueError):  # the child ended or was stopped: wait() says
             pass
 
     def wait(self) -> float:
@@ -134,6 +143,8 @@ class PictureWorker:
         assert self._proc.stdout is not None
         said = self._proc.stdout.read().decode("ascii", "replace").strip()
         rc = self._proc.wait()
+        if self._sender is not None:
+            self._sender.join()
         try:
             seconds = float(said)
         except ValueError:
@@ -152,6 +163,8 @@ class PictureWorker:
         if self._proc.poll() is None:
             self._proc.kill()
         self._proc.wait()
+        if self._sender is not None:  # its pipe is broken now: it ends
+            self._sender.join()
         for pipe in (self._proc.stdin, self._proc.stdout):
             if pipe is not None and not pipe.closed:
                 try:
