@@ -218,7 +218,11 @@ def start_pictures(formats: Iterable[str]) -> PictureWorker | None:
     process)."""
     if "png" not in formats or usable_cores() < 2:
         return None
-    return PictureWorker.start()
+    try:
+        return PictureWorker.start()
+    except OSError as exc:  # no interpreter to start (embedded Python, limits): draw here
+        log.info("drawing the PNGs in this process (no picture worker: %s)", exc)
+        return None
 
 
 def write_all(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pytest
@@ -68,6 +69,13 @@ def test_start_pictures__a_worker_only_when_pngs_are_asked_for() -> None:
     finally:
         if worker is not None:
             worker.stop()
+
+
+def test_start_pictures__none_when_no_worker_can_start(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without an interpreter to start (sys.executable empty or missing), the run draws its
+    PNGs in its own process instead of failing."""
+    monkeypatch.setattr(sys, "executable", "/nonexistent/python")
+    assert outputs.start_pictures(("png",)) is None
 
 
 def test_write_all__pictures_by_the_worker_are_those_drawn_here(
