@@ -111,13 +111,17 @@ class PictureWorker:
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(p for p in (package_parent, env.get("PYTHONPATH")) if p)
         errors = tempfile.TemporaryFile()
-        proc = subprocess.Popen(
-            [sys.executable, "-P", "-m", "hazardmap.io.pictures"],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=errors,
-            env=env,
-        )
+        try:
+            proc = subprocess.Popen(
+                [sys.executable, "-P", "-m", "hazardmap.io.pictures"],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=errors,
+                env=env,
+            )
+        except BaseException:
+            errors.close()
+            raise
         return cls(proc, errors)
 
     def draw(self, pictures: Pictures) -> None:
