@@ -21,7 +21,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from functools import partial
 from pathlib import Path
@@ -51,7 +51,15 @@ from hazardmap.io.jsonfile import write_json
 from hazardmap.io.map_info import map_info
 from hazardmap.io.netcdf import open_result
 from hazardmap.io.netcdf_bands import write_band_views
-from hazardmap.io.pictures import Pictures, PictureWorker, draw_pictures, usable_cores
+from hazardmap.io.pictures import (
+    Comparison,
+    MapBase,
+    Part,
+    PictureWorker,
+    ScenarioMaps,
+    draw_pictures,
+    usable_cores,
+)
 from hazardmap.io.staging import staged_directory
 from hazardmap.io.vector import write_zones_gpkg
 from hazardmap.kernels.fused_shade import hillshade_into
@@ -174,41 +182,36 @@ def _decimated(ds: xr.Dataset) -> xr.Dataset:
     return result
 
 
-def picture_inputs(ds: xr.Dataset, stage: Path, stats: dict[str, dict[str, Any]]) -> Pictures:
-    """What the run's pictures are drawn from: maps decimated to :data:`PNG_MAX_PIXELS`,
-    the hillshade, the scenarios' map information and the summary's ``stats``."""
+def picture_parts(ds: xr.Dataset, stage: Path, stats: dict[str, dict[str, Any]]) -> Iterator[Part]:
+    """What the run's pictures are drawn from, part by part (:mod:`hazardmap.io.pictures`):
+    the maps decimated to :data:`PNG_MAX_PIXELS` and their hillshade, then each scenario's
+    classes, τ/τ* and map information, then the summary's ``stats`` for the comparisons."""
     small = _decimated(ds)
-    shade = ft.hillshade(small["elevation"].load(), cell_sizes(small))
-    names = [str(s) for s in ds["scenario"].values]
-    ratios = {}
-    if "stress_ratio" in ds:
-        step = ds.sizes["x"] // small.sizes["x"] or 1
-        for scen in names:
-            ratio = ds["stress_ratio"].sel(scenario=scen)
-            if small is not ds:
-                ratio = ratio.isel(y=slice(None, None, step), x=slice(None, None, step))
-                ratio = ratio[: shade.shape[0], : shade.shape[1]]
-            ratios[scen] = np.asarray(ratio.values)
+    shade = np.asarray(ft.hillshade(small["elevation"].load(), cell_sizes(small)))
     b = ds.rio.bounds()
-    return Pictures(
-        stage=stage,
-        shade=np.asarray(shade),
-        classes={n: np.asarray(small["hazard_class"].sel(scenario=n).values) for n in names},
-        ratios=ratios,
-        infos={n: map_info(ds, n) for n in names},
-        extent=(b[0], b[2], b[1], b[3]),
-        width_m=float(cell_sizes(ds).dx_m.mean() * ds.sizes["x"]),
-        geographic=bool(grid_crs(ds).is_geographic),
-        stats=stats,
-        depths_m=[float(v) for v in ds["depth_mean_m"].values] if "depth_mean_m" in ds else None,
-        times=np.asarray(ds["time"].values) if "time" in ds.coords else None,
-    )
+    width_m = float(cell_sizes(ds).dx_m.mean() * ds.sizes["x"])
+    geographic = bool(grid_crs(ds).is_geographic)
+    yield MapBase(stage, shade, (b[0], b[2], b[1], b[3]), width_m, geographic)
+    step = ds.sizes["x"] // small.sizes["x"] or 1
+    for scen in (str(s) for s in ds["scenario"].values):
+        classes = np.asarray(small["hazard_class"].sel(scenario=scen).values)
+        ratio = None
+        if "stress_ratio" in ds:
+            da = ds["stress_ratio"].sel(scenario=scen)
+            if small is not ds:
+                da = da.isel(y=slice(None, None, step), x=slice(None, None, step))
+                da = da[: shade.shape[0], : shade.shape[1]]
+            ratio = np.asarray(da.values)
+        yield ScenarioMaps(scen, classes, ratio, map_info(ds, scen))
+    depths = [float(v) for v in ds["depth_mean_m"].values] if "depth_mean_m" in ds else None
+    times = np.asarray(ds["time"].values) if "time" in ds.coords else None
+    yield Comparison(stats, depths, times)
 
 
 def write_pngs(ds: xr.Dataset, stage: Path, stats: dict[str, dict[str, Any]]) -> None:
     """Quicklooks per scenario, and comparison plots (from the summary's ``stats``), drawn
     in this process."""
-    draw_pictures(picture_inputs(ds, stage, stats))
+    draw_pictures(picture_parts(ds, stage, stats))
 
 
 def start_pictures(formats: Iterable[str]) -> PictureWorker | None:
@@ -237,7 +240,7 @@ def write_all(
     steps = [f for f in FORMAT_ORDER if f in out.formats]
     try:
         if "png" in steps and pictures is not None:
-            pictures.draw(picture_inputs(ds, stage, summary["scenarios"]))
+            pictures.draw(picture_parts(ds, stage, summary["scenarios"]))
         _write_formats(ds, out, stage, summary, steps, pictures is None)
         _write_project_and_tables(ds, out, stage, summary, steps)
         if "png" in steps and pictures is not None:  # the worker drew meanwhile

@@ -4,12 +4,13 @@ inputs alone, here or in a worker process (issue 13).
 matplotlib holds the GIL while it draws: in the run's own process the pictures (~3.5 s for
 the demo) took turns with the GeoTIFF, NetCDF and zone writers, and two cores ran at ~1.3.
 :class:`PictureWorker` is a child Python (``python -P -m hazardmap.io.pictures``) started
-before the mapping: it imports matplotlib while the scenarios are mapped, then reads one
-pickled :class:`Pictures` from its stdin, draws it and exits. Its inputs are small (maps
-decimated to at most 2048 cells a side). The child runs this same ``hazardmap`` (its
-directory first on ``PYTHONPATH``; ``-P``: not the working directory), ignores Ctrl-C (the
-run stops it) and writes only into the run's staging directory, which the run removes on
-failure after stopping it.
+before the mapping: it imports matplotlib while the scenarios are mapped, then reads pickled
+parts from its stdin — a :class:`MapBase`, a :class:`ScenarioMaps` per scenario, a
+:class:`Comparison` — and draws each as it comes (maps decimated to at most 2048 cells a
+side; one scenario's ratio at a time, as when drawn in the run's process). The child runs
+this same ``hazardmap`` (its directory first on ``PYTHONPATH``; ``-P``: not the working
+directory), ignores Ctrl-C (the run stops it) and writes only into the run's staging
+directory, which the run removes on failure after stopping it.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -39,52 +41,98 @@ ERROR_TAIL_CHARS = 2000
 
 
 @dataclass(frozen=True)
-class Pictures:
-    """Everything the pictures of a run are drawn from (picklable, no xarray)."""
+class MapBase:
+    """What every map of a run shares (the first part of a run's pictures)."""
 
     stage: Path  #: the run's staging directory (``<scenario>/…png``, ``comparison_*.png``)
     shade: npt.NDArray[np.floating]  #: hillshade in [0, 1] of the (decimated) map grid
-    classes: dict[str, npt.NDArray[np.uint8]]  #: hazard classes per scenario, same grid
-    ratios: dict[str, npt.NDArray[np.floating]]  #: τ/τ* per scenario (empty: none)
-    infos: dict[str, MapInfo]  #: subtitle, footer and metadata per scenario
     extent: Extent  #: (left, right, bottom, top) in CRS units
     width_m: float  #: map width in metres (scale bar)
     geographic: bool  #: the grid is in degrees
+
+
+@dataclass(frozen=True)
+class ScenarioMaps:
+    """One scenario's maps (a part per scenario: a run never holds every scenario's ratio)."""
+
+    name: str
+    classes: npt.NDArray[np.uint8]  #: hazard classes on the map grid (255 nodata)
+    ratio: npt.NDArray[np.floating] | None  #: τ/τ* on the map grid (None: no ratio map)
+    info: MapInfo  #: subtitle, footer and metadata
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The last part: what the comparison plots need besides the scenarios' classes."""
+
     stats: dict[str, dict[str, Any]] = field(default_factory=dict)  #: summary per scenario
-    depths_m: list[float] | None = None  #: mean depth per scenario (comparison plot)
+    depths_m: list[float] | None = None  #: mean depth per scenario
     times: npt.NDArray[np.datetime64] | None = None  #: a time series' steps (issue 17)
 
 
-def draw_pictures(p: Pictures) -> None:
-    """Draw and save every picture of ``p`` (imports matplotlib)."""
-    from hazardmap.io.comparison_plots import area_plot, small_multiples
-    from hazardmap.io.quicklook import quicklook, stress_ratio_map
+#: A part of a run's pictures: a :class:`MapBase` first, a :class:`ScenarioMaps` per
+#: scenario, a :class:`Comparison` last.
+Part = MapBase | ScenarioMaps | Comparison
 
-    names = list(p.classes)
-    for scen in names:
-        (p.stage / scen).mkdir(exist_ok=True)
-        info = p.infos[scen]
-        title = f"{scen}: hazard classes"
-        path = p.stage / scen / "quicklook.png"
-        quicklook(p.shade, p.classes[scen], p.extent, p.width_m, title, path, info=info)
-        if scen in p.ratios:
-            title, path = f"{scen}: stress ratio τ/τ*", p.stage / scen / "stress_ratio.png"
-            stress_ratio_map(p.shade, p.ratios[scen], p.extent, p.width_m, title, path, info=info)
-    if len(names) >= 2:
-        area_plot(p.stats, p.depths_m, p.stage / "comparison_areas.png")
-        small_multiples(
-            p.shade,
-            p.classes,
-            p.extent,
-            p.stage / "comparison_maps.png",
-            width_m=p.width_m,
-            geographic=p.geographic,
-            footer=p.infos[names[0]].footer(),
-        )
-    if p.times is not None and len(names) >= 2:
-        from hazardmap.io.series_plots import series_area_plot
 
-        series_area_plot(p.times, p.stats, names, p.stage / "series_areas.png")
+class _Drawer:
+    """Draws the parts as they come; keeps only the classes (for the small multiples)."""
+
+    def __init__(self) -> None:
+        self.base: MapBase | None = None
+        self.classes: dict[str, npt.NDArray[np.uint8]] = {}
+        self.footer = ""
+
+    def add(self, part: Part) -> None:
+        from hazardmap.io.quicklook import quicklook, stress_ratio_map
+
+        if isinstance(part, MapBase):
+            self.base = part
+            return
+        b = self.base
+        if b is None:
+            raise ValueError("the pictures' MapBase must come first")
+        if isinstance(part, ScenarioMaps):
+            (b.stage / part.name).mkdir(exist_ok=True)
+            title, path = f"{part.name}: hazard classes", b.stage / part.name / "quicklook.png"
+            quicklook(b.shade, part.classes, b.extent, b.width_m, title, path, info=part.info)
+            if part.ratio is not None:
+                title = f"{part.name}: stress ratio τ/τ*"
+                path = b.stage / part.name / "stress_ratio.png"
+                stress_ratio_map(
+                    b.shade, part.ratio, b.extent, b.width_m, title, path, info=part.info
+                )
+            self.footer = self.footer if self.classes else part.info.footer()
+            self.classes[part.name] = part.classes
+        else:
+            self._comparisons(b, part)
+
+    def _comparisons(self, b: MapBase, c: Comparison) -> None:
+        from hazardmap.io.comparison_plots import area_plot, small_multiples
+
+        names = list(self.classes)
+        if len(names) >= 2:
+            area_plot(c.stats, c.depths_m, b.stage / "comparison_areas.png")
+            small_multiples(
+                b.shade,
+                self.classes,
+                b.extent,
+                b.stage / "comparison_maps.png",
+                width_m=b.width_m,
+                geographic=b.geographic,
+                footer=self.footer,
+            )
+        if c.times is not None and len(names) >= 2:
+            from hazardmap.io.series_plots import series_area_plot
+
+            series_area_plot(c.times, c.stats, names, b.stage / "series_areas.png")
+
+
+def draw_pictures(parts: Iterable[Part]) -> None:
+    """Draw and save the pictures of ``parts`` (imports matplotlib), one part at a time."""
+    drawer = _Drawer()
+    for part in parts:
+        drawer.add(part)
 
 
 def usable_cores() -> int:
@@ -103,6 +151,7 @@ class PictureWorker:
     def __init__(self, proc: subprocess.Popen[bytes], errors: IO[bytes]) -> None:
         self._proc, self._errors, self._sent = proc, errors, 0.0
         self._sender: threading.Thread | None = None
+        self._failed: Exception | None = None
 
     @classmethod
     def start(cls) -> PictureWorker:
@@ -124,22 +173,27 @@ class PictureWorker:
             raise
         return cls(proc, errors)
 
-    def draw(self, pictures: Pictures) -> None:
-        """Hand ``pictures`` to the child, from a thread: the pipe takes them as fast as the
-        child reads, and it reads once its imports are done (the run goes on meanwhile)."""
+    def draw(self, parts: Iterable[Part]) -> None:
+        """Hand the ``parts`` to the child one by one, from a thread (``parts`` is iterated
+        there: a generator computes each part when the pipe takes it; the pipe takes them
+        as fast as the child draws, and the run goes on meanwhile)."""
         self._sent = time.perf_counter()
         self._sender = threading.Thread(
-            target=self._send, args=(pictures,), name="pictures", daemon=True
+            target=self._send, args=(parts,), name="pictures", daemon=True
         )
         self._sender.start()
 
-    def _send(self, pictures: Pictures) -> None:
+    def _send(self, parts: Iterable[Part]) -> None:
         assert self._proc.stdin is not None
         try:
-            pickle.dump(pictures, self._proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+            for part in parts:
+                pickle.dump(part, self._proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
             self._proc.stdin.close()
         except (BrokenPipeError, ValueError):  # the child ended or was stopped: wait() says
             pass
+        except Exception as exc:  # computing a part failed: the child is told, wait() says
+            self._failed = exc
+            self._proc.kill()
 
     def wait(self) -> float:
         """Wait for the child; the seconds it drew for. A failed drawing raises
@@ -149,6 +203,8 @@ class PictureWorker:
         rc = self._proc.wait()
         if self._sender is not None:
             self._sender.join()
+        if self._failed is not None:
+            raise self._failed
         try:
             seconds = float(said)
         except ValueError:
@@ -179,28 +235,31 @@ class PictureWorker:
 
 
 def _child() -> int:
-    """The worker: imports, then one :class:`Pictures` from stdin, drawn."""
+    """The worker: imports, then parts from stdin, each drawn as it comes, until EOF."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent run stops it
     import hazardmap.io.comparison_plots
     import hazardmap.io.quicklook  # noqa: F401 (imported while the parent maps)
 
     # run as ``__main__``: the classes unpickled are those of the imported module
-    from hazardmap.io.pictures import Pictures, draw_pictures
+    from hazardmap.io.pictures import Comparison, MapBase, ScenarioMaps, _Drawer
 
-    try:
-        pictures = pickle.load(sys.stdin.buffer)
-    except EOFError:  # the parent stopped before sending: nothing to draw
-        return 0
-    if not isinstance(pictures, Pictures):
-        print(f"expected Pictures on stdin, got {type(pictures).__name__}", file=sys.stderr)
-        return 2
-    start = time.perf_counter()
-    try:
-        draw_pictures(pictures)
-    except Exception as exc:
-        print(f"{type(exc).__name__}: {exc}", file=sys.stderr)
-        return 1
-    print(f"{time.perf_counter() - start:.3f}")
+    drawer, start = _Drawer(), None
+    while True:
+        try:
+            part = pickle.load(sys.stdin.buffer)
+        except EOFError:  # all sent (or the parent stopped before sending)
+            break
+        if not isinstance(part, MapBase | ScenarioMaps | Comparison):
+            print(f"expected a picture part on stdin, got {type(part).__name__}", file=sys.stderr)
+            return 2
+        start = start if start is not None else time.perf_counter()
+        try:
+            drawer.add(part)
+        except Exception as exc:
+            print(f"{type(exc).__name__}: {exc}", file=sys.stderr)
+            return 1
+    if start is not None:
+        print(f"{time.perf_counter() - start:.3f}")
     return 0
 
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import dataclasses
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -12,7 +12,15 @@ from PIL import Image
 
 from hazardmap import outputs
 from hazardmap.exceptions import OutputError
-from hazardmap.io.pictures import Pictures, PictureWorker, draw_pictures, usable_cores
+from hazardmap.io.pictures import (
+    Comparison,
+    MapBase,
+    Part,
+    PictureWorker,
+    ScenarioMaps,
+    draw_pictures,
+    usable_cores,
+)
 from hazardmap.mapping import map_hazard
 from hazardmap.synthetic import synthetic_dem
 
@@ -23,8 +31,20 @@ def ds() -> xr.Dataset:
     return map_hazard(dem, {"hs40": 0.40, "hs60": 0.60})
 
 
-def _pictures(ds: xr.Dataset, stage: Path) -> Pictures:
-    return outputs.picture_inputs(ds, stage, outputs.summarise(ds, None, 1.0)["scenarios"])
+def _pictures(ds: xr.Dataset, stage: Path) -> list[Part]:
+    return list(outputs.picture_parts(ds, stage, outputs.summarise(ds, None, 1.0)["scenarios"]))
+
+
+def test_picture_parts__base_then_each_scenario_then_the_comparison(
+    ds: xr.Dataset, tmp_path: Path
+) -> None:
+    parts = _pictures(ds, tmp_path)
+    assert isinstance(parts[0], MapBase) and isinstance(parts[-1], Comparison)
+    scenarios = parts[1:-1]
+    assert [p.name for p in scenarios if isinstance(p, ScenarioMaps)] == ["hs40", "hs60"]
+    for p in scenarios:
+        assert isinstance(p, ScenarioMaps) and p.ratio is not None
+        assert p.classes.shape == p.ratio.shape == parts[0].shade.shape
 
 
 def test_worker_draws_what_draw_pictures_draws(ds: xr.Dataset, tmp_path: Path) -> None:
@@ -48,7 +68,7 @@ def test_worker_draws_what_draw_pictures_draws(ds: xr.Dataset, tmp_path: Path) -
 def test_a_failed_drawing_is_an_output_error_with_the_workers_message(
     ds: xr.Dataset, tmp_path: Path
 ) -> None:
-    pictures = dataclasses.replace(_pictures(ds, tmp_path), stage=tmp_path / "missing" / "dir")
+    pictures = _pictures(ds, tmp_path / "missing" / "dir")
     worker = PictureWorker.start()
     try:
         worker.draw(pictures)
@@ -57,6 +77,23 @@ def test_a_failed_drawing_is_an_output_error_with_the_workers_message(
     finally:
         worker.stop()
     assert not (tmp_path / "missing").exists()
+
+
+def test_a_part_that_cannot_be_computed_raises_its_error_and_stops_the_worker(
+    ds: xr.Dataset, tmp_path: Path
+) -> None:
+    def parts() -> Iterator[Part]:
+        yield from _pictures(ds, tmp_path)[:2]
+        raise MemoryError("no memory for the next scenario's map")
+
+    worker = PictureWorker.start()
+    try:
+        worker.draw(parts())
+        with pytest.raises(MemoryError, match="next scenario"):
+            worker.wait()
+    finally:
+        worker.stop()
+    assert worker._proc.returncode is not None
 
 
 def test_stop_before_or_while_drawing_leaves_no_process(ds: xr.Dataset, tmp_path: Path) -> None:
