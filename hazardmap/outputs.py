@@ -58,10 +58,10 @@ from hazardmap.io.pictures import (
     PictureWorker,
     ScenarioMaps,
     draw_pictures,
-    usable_cores,
 )
 from hazardmap.io.staging import staged_directory
 from hazardmap.io.vector import write_zones_gpkg
+from hazardmap.kernels.cores import usable_threads
 from hazardmap.kernels.fused_shade import hillshade_into
 from hazardmap.progress import log_progress, step
 from hazardmap.statistics import all_statistics, summary_dict, write_tables
@@ -219,7 +219,7 @@ def start_pictures(formats: Iterable[str]) -> PictureWorker | None:
     imports matplotlib while the scenarios are mapped (:mod:`hazardmap.io.pictures`);
     None when no PNG is asked for or on one core (then they are drawn in the run's
     process)."""
-    if "png" not in formats or usable_cores() < 2:
+    if "png" not in formats or usable_threads() < 2:
         return None
     try:
         return PictureWorker.start()

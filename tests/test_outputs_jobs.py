@@ -11,7 +11,7 @@ import xarray as xr
 from hazardmap import outputs
 from hazardmap.fields.change import with_changes
 from hazardmap.fields.layers import ALL_LAYERS
-from hazardmap.io.pictures import usable_cores
+from hazardmap.kernels.cores import usable_threads
 from hazardmap.mapping import map_hazard
 from hazardmap.synthetic import synthetic_dem
 from hazardmap.workflow import OutputConfig
@@ -62,7 +62,7 @@ def test_start_pictures__a_worker_only_when_pngs_are_asked_for() -> None:
     assert outputs.start_pictures(("netcdf", "geotiff")) is None
     worker = outputs.start_pictures(("netcdf", "png"))
     try:
-        if usable_cores() < 2:
+        if usable_threads() < 2:
             assert worker is None
         else:
             assert worker is not None
@@ -83,13 +83,13 @@ def test_write_all__pictures_by_the_worker_are_those_drawn_here(
 ) -> None:
     """The worker process draws the same PNGs, byte for byte, as write_pngs in this process
     (one matplotlib, one PNG encoder), and the run's other files do not change."""
-    if usable_cores() < 2:
+    if usable_threads() < 2:
         pytest.skip("the picture worker runs on two cores or more")
     out = OutputConfig(formats=("geotiff", "png"))
     here, there = tmp_path / "here", tmp_path / "there"
     here.mkdir(), there.mkdir()
     summary = outputs.summarise(ds, None, 1.0)
-    outputs.write_all(ds, out, here, dict(summary, scenarios=dict(summary["scenarios"])))
+    outputs.write_all(ds, out, here, summary)
     worker = outputs.start_pictures(out.formats)
     assert worker is not None
     outputs.write_all(ds, out, there, summary, worker)
@@ -98,8 +98,7 @@ def test_write_all__pictures_by_the_worker_are_those_drawn_here(
     assert len(pngs) == 3 * 2 + 2  # quicklook and stress ratio per scenario, comparisons
     assert a.keys() == b.keys()
     for name in a:
-        if name != "summary.json":
-            assert a[name] == b[name], name
+        assert a[name] == b[name], name
 
 
 def test_queue_geotiffs__large_layers_one_at_a_time(

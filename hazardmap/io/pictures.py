@@ -102,7 +102,8 @@ class _Drawer:
                 stress_ratio_map(
                     b.shade, part.ratio, b.extent, b.width_m, title, path, info=part.info
                 )
-            self.footer = self.footer if self.classes else part.info.footer()
+            if not self.classes:  # the comparison maps' footer: the first scenario's
+                self.footer = part.info.footer()
             self.classes[part.name] = part.classes
         else:
             self._comparisons(b, part)
@@ -135,21 +136,13 @@ def draw_pictures(parts: Iterable[Part]) -> None:
         drawer.add(part)
 
 
-def usable_cores() -> int:
-    """The CPUs this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
 class PictureWorker:
     """The child process that draws a run's pictures: :meth:`start` it early (it imports
     matplotlib meanwhile), :meth:`draw` once, :meth:`wait` for it; :meth:`stop` kills it
     if it is still running (always call it, e.g. in a ``finally``)."""
 
     def __init__(self, proc: subprocess.Popen[bytes], errors: IO[bytes]) -> None:
-        self._proc, self._errors, self._sent = proc, errors, 0.0
+        self._proc, self._errors = proc, errors
         self._sender: threading.Thread | None = None
         self._failed: Exception | None = None
 
@@ -177,7 +170,6 @@ class PictureWorker:
         """Hand the ``parts`` to the child one by one, from a thread (``parts`` is iterated
         there: a generator computes each part when the pipe takes it; the pipe takes them
         as fast as the child draws, and the run goes on meanwhile)."""
-        self._sent = time.perf_counter()
         self._sender = threading.Thread(
             target=self._send, args=(parts,), name="pictures", daemon=True
         )
@@ -205,10 +197,6 @@ class PictureWorker:
             self._sender.join()
         if self._failed is not None:
             raise self._failed
-        try:
-            seconds = float(said)
-        except ValueError:
-            seconds = time.perf_counter() - self._sent
         if rc != 0:
             self._errors.seek(0)
             text = self._errors.read().decode("utf-8", "replace").strip()
@@ -216,7 +204,10 @@ class PictureWorker:
                 f"drawing the PNG pictures failed (worker exit code {rc}): "
                 f"{text[-ERROR_TAIL_CHARS:] or 'no message'}"
             )
-        return seconds
+        try:  # the child's last line: its drawing time (nothing if no part came)
+            return float(said.split()[-1]) if said else 0.0
+        except ValueError:  # something else on its stdout: the time is only logged
+            return 0.0
 
     def stop(self) -> None:
         """Kill the child if it still runs (no picture is written after this returns)."""

@@ -19,7 +19,6 @@ extrapolated as ``gdaldem -compute_edges`` (``terrain.horn_gradient_padded``).
 from __future__ import annotations
 
 import math
-import os
 import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -33,6 +32,7 @@ import numpy.typing as npt
 from hazardmap.constants import G_M_S2
 from hazardmap.kernels import fused_nb as nb
 from hazardmap.kernels.blocks import per_row_spacing
+from hazardmap.kernels.cores import usable_threads
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
@@ -68,12 +68,6 @@ class Halo:
 
 
 NO_HALO = Halo()
-
-
-def usable_threads() -> int:
-    """Cores this process may run on."""
-    has_affinity = hasattr(os, "sched_getaffinity")  # Linux
-    return len(os.sched_getaffinity(0)) if has_affinity else os.cpu_count() or 1
 
 
 def run_strips(

@@ -19,8 +19,8 @@ from hazardmap.io.pictures import (
     PictureWorker,
     ScenarioMaps,
     draw_pictures,
-    usable_cores,
 )
+from hazardmap.kernels.cores import usable_threads
 from hazardmap.mapping import map_hazard
 from hazardmap.synthetic import synthetic_dem
 
@@ -137,7 +137,7 @@ def test_a_run_that_fails_while_mapping_stops_its_worker(
     )
     with pytest.raises(InputDataError, match="on purpose"):
         pipeline.run_workflow(load_workflow(wf_path))
-    if usable_cores() >= 2:
+    if usable_threads() >= 2:
         assert len(started) == 1 and started[0]._proc.returncode is not None
     assert not (tmp_path / "out").exists()
 
