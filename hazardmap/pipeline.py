@@ -38,6 +38,7 @@ from hazardmap.io.depth import depth_array, read_depth_raster
 from hazardmap.io.opener import open_raster
 from hazardmap.io.staging import check_target
 from hazardmap.io.tiles import build_vrt
+from hazardmap.kernels.pages import on_small_pages
 from hazardmap.mapping import DepthInput, ScenarioInput, depth_on_grid, map_hazard
 from hazardmap.outputs import start_pictures, write_run
 from hazardmap.progress import collect_run_log, step
@@ -266,6 +267,7 @@ class RunResult:
     seconds: float
 
 
+@on_small_pages  # issue 13, session 7: no huge pages where they cost host faults
 def run_workflow(
     wf: Workflow,
     out: Path | None = None,

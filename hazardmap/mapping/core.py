@@ -29,6 +29,7 @@ from hazardmap.io.dem import check_dem_values
 from hazardmap.io.depth import check_depth_values, depth_array
 from hazardmap.kernels import fused as kfused
 from hazardmap.kernels.extent import ExtentSpec
+from hazardmap.kernels.pages import on_small_pages
 from hazardmap.mapping.coords import _georeference, _global_attrs, _stack_scenarios
 from hazardmap.mapping.inputs import DepthInput, ScenarioInput
 from hazardmap.workflow import WindSpec
@@ -258,6 +259,7 @@ def _as_input(value: DepthInput | ScenarioInput) -> ScenarioInput:
     return value if isinstance(value, ScenarioInput) else ScenarioInput(depth=value)
 
 
+@on_small_pages  # issue 13, session 7: no huge pages where they cost host faults
 def map_hazard(
     dem: xr.DataArray,
     depths: Mapping[str, DepthInput | ScenarioInput],

@@ -1,0 +1,103 @@
+"""Which memory pages fresh arrays ask for (issue 13, session 7).
+
+numpy asks Linux for transparent huge pages (``madvise(MADV_HUGEPAGE)``) for every array of
+4 MiB or more. On a machine of its own a huge page is cheaper to fault in than 512 small
+ones. In a virtual machine whose balloon device reports free memory to the host (Linux
+*free page reporting*, the virtio balloon's ``VIRTIO_BALLOON_F_REPORTING``) it is not: the
+guest hands every free block of ``page_reporting_order`` pages back to the host, so a fresh
+huge page is fresh host memory too, and the host faults it in 4 KiB at a time. Measured on
+such a VM (2 cores, reporting order 9 = one huge page): first-touch of a 2 GiB array took
+2.5-6.4 s with huge pages and 1.0 s with small ones; ``map_hazard`` of one 8192² scenario
+2.2-5.0 s against 1.75-2.25 s (``benchmarks/results/scale.md``, session 7).
+
+:func:`small_pages` turns numpy's request off while hazardmap computes on such a machine,
+and leaves it alone elsewhere, or where the user set ``NUMPY_MADVISE_HUGEPAGE`` (numpy's own
+switch: the user's choice wins).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import ParamSpec, TypeVar
+
+import numpy as np
+
+#: Bit of ``VIRTIO_BALLOON_F_REPORTING`` in a virtio device's feature string.
+BALLOON_REPORTING_BIT = 5
+VIRTIO_ID_BALLOON = 0x0005
+SYSFS = Path("/sys")
+
+P = ParamSpec("P")
+R = TypeVar("R")
+
+
+def _read(path: Path) -> str | None:
+    try:
+        return path.read_text(encoding="ascii").strip()
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
+def reports_free_pages(sysfs: Path = SYSFS) -> bool:
+    """True where a virtio balloon reports free blocks as large as a huge page to the host.
+
+    Reads Linux's sysfs only (``/sys/bus/virtio/devices/*/{device,features}``,
+    ``/sys/module/page_reporting/parameters/page_reporting_order`` and
+    ``/sys/kernel/mm/transparent_hugepage/hpage_pmd_size``); False wherever one is missing.
+    """
+    order = _read(sysfs / "module/page_reporting/parameters/page_reporting_order")
+    huge = _read(sysfs / "kernel/mm/transparent_hugepage/hpage_pmd_size")
+    if order is None or huge is None or not order.isdigit() or not huge.isdigit():
+        return False
+    if (4096 << int(order)) > int(huge):  # only blocks larger than a huge page are reported
+        return False
+    for device in sorted((sysfs / "bus/virtio/devices").glob("*")):
+        features = _read(device / "features") or ""
+        is_balloon = _read(device / "device") == f"0x{VIRTIO_ID_BALLOON:04x}"
+        if is_balloon and features[BALLOON_REPORTING_BIT : BALLOON_REPORTING_BIT + 1] == "1":
+            return True
+    return False
+
+
+@functools.cache
+def prefer_small_pages() -> bool:
+    """Whether hazardmap's fresh arrays should use small pages in this process."""
+    return "NUMPY_MADVISE_HUGEPAGE" not in os.environ and reports_free_pages()
+
+
+def _hugepage_switch() -> Callable[[bool], bool] | None:
+    """numpy's setter of its huge-page request (returns the previous setting), if any."""
+    core = getattr(np, "_core", None)
+    multiarray = getattr(core, "multiarray", None)
+    setter = getattr(multiarray, "_set_madvise_hugepage", None)
+    return setter if callable(setter) else None
+
+
+@contextmanager
+def small_pages(enabled: bool | None = None) -> Iterator[None]:
+    """Inside: numpy does not ask for huge pages, where :func:`prefer_small_pages` (or
+    ``enabled``) says so. The previous setting is restored on leaving."""
+    setter = _hugepage_switch()
+    if setter is None or not (prefer_small_pages() if enabled is None else enabled):
+        yield
+        return
+    previous = setter(False)
+    try:
+        yield
+    finally:
+        setter(previous)
+
+
+def on_small_pages(func: Callable[P, R]) -> Callable[P, R]:
+    """``func`` run inside :func:`small_pages` (hazardmap's entry points: map_hazard, a run)."""
+
+    @functools.wraps(func)
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        with small_pages():
+            return func(*args, **kwargs)
+
+    return wrapper

@@ -1,0 +1,116 @@
+"""Small pages where the VM's balloon reports free huge pages (issue 13, session 7)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hazardmap.kernels import pages
+
+#: A balloon (device 0x0005) with VIRTIO_BALLOON_F_REPORTING (bit 5) and without it.
+REPORTING = "0110010100000000000000000000000010"
+NO_REPORTING = "0110000000000000000000000000000010"
+
+
+def _sysfs(
+    root: Path, *, order: str | None = "9", huge: str | None = "2097152", devices: dict[str, str]
+) -> Path:
+    """A fake /sys with the files pages.reports_free_pages reads."""
+    if order is not None:
+        p = root / "module/page_reporting/parameters/page_reporting_order"
+        p.parent.mkdir(parents=True)
+        p.write_text(order + "\n")
+    if huge is not None:
+        p = root / "kernel/mm/transparent_hugepage/hpage_pmd_size"
+        p.parent.mkdir(parents=True)
+        p.write_text(huge + "\n")
+    for i, (device, features) in enumerate(devices.items()):
+        d = root / f"bus/virtio/devices/virtio{i}"
+        d.mkdir(parents=True)
+        (d / "device").write_text(device + "\n")
+        (d / "features").write_text(features + "\n")
+    return root
+
+
+def test_a_reporting_balloon_is_found(tmp_path: Path) -> None:
+    root = _sysfs(tmp_path, devices={"0x0002": REPORTING, "0x0005": REPORTING})
+    assert pages.reports_free_pages(root)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "why"),
+    [
+        ({"devices": {"0x0005": NO_REPORTING}}, "balloon without free page reporting"),
+        ({"devices": {"0x0002": REPORTING}}, "a block device's bit 5 is another feature"),
+        ({"devices": {}}, "no virtio device (a machine of its own)"),
+        ({"order": "10", "devices": {"0x0005": REPORTING}}, "reports only blocks > a huge page"),
+        ({"order": None, "devices": {"0x0005": REPORTING}}, "kernel without page reporting"),
+        ({"huge": None, "devices": {"0x0005": REPORTING}}, "kernel without THP"),
+        ({"order": "x", "devices": {"0x0005": REPORTING}}, "unreadable order"),
+    ],
+)
+def test_no_reporting_keeps_huge_pages(tmp_path: Path, kwargs: dict[str, Any], why: str) -> None:
+    assert not pages.reports_free_pages(_sysfs(tmp_path, **kwargs)), why
+
+
+def test_an_empty_sysfs_reports_nothing(tmp_path: Path) -> None:
+    assert not pages.reports_free_pages(tmp_path / "absent")
+
+
+def _huge() -> bool:
+    return bool(np._core.multiarray._get_madvise_hugepage())  # type: ignore[attr-defined]
+
+
+def test_small_pages_switches_numpy_and_restores_it() -> None:
+    before = _huge()
+    with pages.small_pages(enabled=True):
+        assert not _huge()
+        with pages.small_pages(enabled=True):  # nested: still off, restored to off
+            assert not _huge()
+        assert not _huge()
+    assert _huge() == before
+    with pages.small_pages(enabled=False):
+        assert _huge() == before
+
+
+def test_small_pages_restores_on_error() -> None:
+    before = _huge()
+    with pytest.raises(RuntimeError), pages.small_pages(enabled=True):
+        raise RuntimeError("boom")
+    assert _huge() == before
+
+
+def test_the_users_numpy_setting_wins(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("NUMPY_MADVISE_HUGEPAGE", "1")
+    pages.prefer_small_pages.cache_clear()
+    try:
+        assert not pages.prefer_small_pages()
+    finally:
+        monkeypatch.delenv("NUMPY_MADVISE_HUGEPAGE")
+        pages.prefer_small_pages.cache_clear()
+
+
+def test_entry_points_run_on_small_pages(monkeypatch: pytest.MonkeyPatch) -> None:
+    """map_hazard and run_workflow compute inside small_pages (where it applies)."""
+    import hazardmap.mapping.core as core
+    import hazardmap.pipeline as pipeline
+    from hazardmap.synthetic import synthetic_dem
+
+    seen: list[bool] = []
+
+    def spy(*args: object, **kwargs: object) -> None:
+        seen.append(_huge())
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(pages, "prefer_small_pages", lambda: True)
+    monkeypatch.setattr(core, "_make_run", spy)
+    monkeypatch.setattr(pipeline, "check_target", spy)
+    before = _huge()
+    with pytest.raises(RuntimeError, match="stop here"):
+        core.map_hazard(synthetic_dem("plane", (8, 8)), {"s": 0.5})
+    with pytest.raises(RuntimeError, match="stop here"):
+        pipeline.run_workflow(object(), Path("unused"), overwrite=True)  # type: ignore[arg-type]
+    assert seen == [False, False] and _huge() == before
