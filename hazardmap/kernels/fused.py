@@ -89,12 +89,21 @@ def finite_range(
     values: npt.NDArray[np.floating], threads: int | None = None
 ) -> tuple[int, float, float]:
     """Count, minimum and maximum of the finite values of a grid (``0, inf, −inf`` if none):
-    ``io.band.ValueStats.of_values`` without its compressed copy of the values."""
+    ``io.band.ValueStats.of_values`` without its compressed copy of the values.
+
+    A strip without NaN or ±inf (its numpy minimum and maximum are finite: both propagate
+    NaN) is counted whole from those two vectorised reductions, ~5× faster than the
+    compiled loop that strips with nodata take."""
     parts: list[tuple[int, float, float]] = []
     values = _compilable(values, np.float64)
 
     def strip(r0: int, r1: int) -> None:
-        parts.append(nb.finite_range(values[r0:r1]))
+        part = values[r0:r1]
+        lo, hi = (float(part.min()), float(part.max())) if part.size else (math.nan,) * 2
+        if math.isfinite(lo) and math.isfinite(hi):
+            parts.append((part.size, lo, hi))
+        else:
+            parts.append(nb.finite_range(part))
 
     run_strips(strip, values.shape[0], values.shape[1], threads)
     return sum(p[0] for p in parts), min(p[1] for p in parts), max(p[2] for p in parts)

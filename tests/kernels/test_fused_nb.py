@@ -121,6 +121,21 @@ def test_scenario_into__any_array_dtype_as_native_float32() -> None:
     )
 
 
+def test_finite_range__clean_strips_and_strips_with_nodata() -> None:
+    """Strips without nodata take the vectorised path, the others the compiled loop: the
+    same count and range as the copied values, whatever the mix."""
+    rng = np.random.default_rng(3)
+    z = rng.normal(1500.0, 400.0, (1200, 300)).astype(np.float32)
+    assert 1200 > 2 * (fused.STRIP_CELLS // 300)  # three strips
+    clean = _copied_range(z)
+    assert fused.finite_range(z, threads=2) == (clean.n_valid, clean.lo, clean.hi)
+    z[3, 7], z[1100, 0], z[1150, 299] = np.nan, np.inf, -np.inf  # the middle strip clean
+    z[20, 20], z[600, 5] = -5000.0, 9000.0  # the minimum with nodata, the maximum without
+    ref = _copied_range(z)
+    assert fused.finite_range(z, threads=2) == (ref.n_valid, ref.lo, ref.hi)
+    assert fused.finite_range(np.empty((4, 0), np.float32)) == (0, np.inf, -np.inf)
+
+
 def test_finite_range__integer_and_big_endian_grids() -> None:
     z = np.arange(600, dtype=np.int16).reshape(20, 30)
     assert fused.finite_range(z) == (600, 0.0, 599.0)
