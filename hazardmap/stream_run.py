@@ -24,7 +24,6 @@ what needs whole layers (PNG maps, zones, AvaFrame, change layers) runs in memor
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -47,7 +46,7 @@ from hazardmap.io.strips import GeotiffRows, NetcdfRows
 from hazardmap.kernels import fused as kfused
 from hazardmap.kernels.fused_shade import hillshade_into
 from hazardmap.mapping import ScenarioInput, map_hazard
-from hazardmap.mapping.coords import finite_sum_count_max
+from hazardmap.mapping.coords import DepthSums
 from hazardmap.mapping.core import depth_on_grid
 from hazardmap.progress import step
 from hazardmap.statistics import (
@@ -122,23 +121,7 @@ class _Scenario:
     params: kfused.ScenarioParams
     flags: kfused.ScenarioArrays  #: W, F, T on the whole grid; no float layers
     sums: dict[str, dict[str, float]] = field(default_factory=dict)
-    depth_sum: float = 0.0
-    depth_count: int = 0
-    depth_max: float = -math.inf
-
-    def add_depth(self, depth: npt.NDArray[np.float32]) -> None:
-        """Mean and maximum as ``mapping.coords._mean_max`` sums them (512-row strips)."""
-        for r in range(0, depth.shape[0], 512):
-            t, n, m = finite_sum_count_max(depth[r : r + 512])
-            self.depth_sum += t
-            self.depth_count += n
-            self.depth_max = max(self.depth_max, m)
-
-    @property
-    def mean_max(self) -> tuple[float, float]:
-        if not self.depth_count:
-            return math.nan, math.nan
-        return self.depth_sum / self.depth_count, self.depth_max
+    depth_sums: DepthSums = field(default_factory=DepthSums)  #: of the snow_depth layer
 
 
 def _no_floats() -> npt.NDArray[np.float32]:
@@ -175,7 +158,7 @@ def _scenarios(
         e = _no_floats()
         t, w, f = np.empty(shape, np.uint8), np.empty(shape, bool), np.empty(shape, bool)
         flags = kfused.ScenarioArrays(e, e, e, e, t, w, f)
-        out.append(_Scenario(name, k, depth, params, flags))
+        out.append(_Scenario(name, k, depth, params, flags, depth_sums=DepthSums.of(depth)))
     return out
 
 
@@ -393,7 +376,7 @@ def _first_pass(g: _Grid, scens: list[_Scenario], w: _Writers) -> None:
             g.valid_cells += int(np.count_nonzero(~np.isnan(elev)))
             for s, out in zip(scens, outs, strict=True):
                 add_sums(s.sums, trigger_sums(out.triggerable == 1, aspect, elev, area))
-                s.add_depth(out.snow_depth)
+                s.depth_sums.add(out.snow_depth)
 
         w.submit(r0, layers, sums)
 
@@ -440,7 +423,7 @@ def _stream(
     try:
         _first_pass(g, scens, w)
         copies = w.finish(("slope", "hillshade", *FIRST_PASS))
-        stats = [s.mean_max for s in scens]
+        stats = [s.depth_sums.mean_max for s in scens]
         coords = {
             "depth_mean_m": np.array([m for m, _ in stats]),
             "depth_max_m": np.array([mx for _, mx in stats]),
@@ -482,7 +465,7 @@ def stream_workflow(
         with step(f"mapped and wrote {len(scens)} scenarios by strips"):
             valid = _stream(ds, dem, scens, wf, stage)
         stats = {s.name: finish_statistics(s.sums) for s in scens}
-        means = {s.name: s.mean_max[0] for s in scens}
+        means = {s.name: s.depth_sums.mean_max[0] for s in scens}
         summary = summary_dict(ds, wf, time.perf_counter() - start, stats, means, valid)
         if "netcdf" in formats and "geotiff" not in formats:  # as outputs.write_all
             views = {*(n for n in STANDARD_LAYERS if n in geotiff_standard("scenario")), "change"}

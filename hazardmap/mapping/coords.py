@@ -3,7 +3,9 @@ and the CF grid mapping."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -95,20 +97,19 @@ def _scenario_coords(
             {"units": "1", "long_name": "wind scour strength, NaN: no wind"},
         ),
     }
-    coords.update(_depth_stats(scen["snow_depth"]))
+    coords.update(_depth_stats(scen["snow_depth"], ins))
     return coords
 
 
-def _depth_stats(depth: xr.DataArray) -> dict[str, _Coord]:
-    """Mean and maximum depth per scenario; skipped when lazy (they would cost a pass).
-
-    Summed in row strips (float64 sums): no full-grid copy or mask at the run's peak.
-    """
+def _depth_stats(depth: xr.DataArray, inputs: list[ScenarioInput]) -> dict[str, _Coord]:
+    """Mean and maximum depth per scenario; skipped when lazy (they would cost a pass)."""
     if is_lazy(depth):
         return {}
-    stats = [
-        _mean_max(np.asarray(depth.isel(scenario=i).values)) for i in range(depth.sizes["scenario"])
-    ]
+    stats = []
+    for k, inp in enumerate(inputs):
+        sums = DepthSums.of(inp.depth if inp.wind is None else None)
+        sums.add(np.asarray(depth.isel(scenario=k).values))
+        stats.append(sums.mean_max)
     if not any(np.isfinite(mx) for _, mx in stats):
         return {}
     return {
@@ -125,7 +126,7 @@ def _depth_stats(depth: xr.DataArray) -> dict[str, _Coord]:
     }
 
 
-#: Rows per strip of :func:`_mean_max`.
+#: Rows per strip of :class:`DepthSums`.
 _STRIP_ROWS = 512
 
 
@@ -140,13 +141,50 @@ def finite_sum_count_max(part: npt.NDArray[np.floating[Any]]) -> tuple[float, in
     return float(values.sum(dtype=np.float64)), n, float(values.max())
 
 
+@dataclass
+class DepthSums:
+    """NaN-skipping mean and maximum of a depth layer, added part by part.
+
+    Summed in row strips (float64 sums): no full-grid copy or mask at the run's peak. A
+    ``uniform`` depth (a number, no wind) is its float32 value on every finite cell: its
+    mean and maximum are that value (the float64 sum of n equal float32 values is exact
+    below 2²⁹ cells), found without the pass (issue 13, session 7: 0.11 s per 8192² layer).
+    """
+
+    uniform: float | None = None
+    total: float = 0.0
+    count: int = 0
+    peak: float = -np.inf
+
+    @classmethod
+    def of(cls, depth: object) -> DepthSums:
+        """Sums of a scenario's layer whose depth input is ``depth`` (None: not uniform)."""
+        if isinstance(depth, int | float) and not isinstance(depth, bool):
+            return cls(uniform=float(depth))
+        return cls()
+
+    def add(self, part: npt.NDArray[np.floating[Any]]) -> None:
+        strips = range(0, part.shape[0], _STRIP_ROWS)
+        if self.uniform is not None:  # the value, once some cell holds it
+            if not self.count and any(np.isfinite(part[r : r + _STRIP_ROWS]).any() for r in strips):
+                v = float(np.float32(self.uniform))
+                self.total, self.count, self.peak = v, 1, v
+            return
+        for r in strips:
+            t, n, m = finite_sum_count_max(part[r : r + _STRIP_ROWS])
+            self.total, self.count, self.peak = self.total + t, self.count + n, max(self.peak, m)
+
+    @property
+    def mean_max(self) -> tuple[float, float]:
+        """(mean, maximum); NaN, NaN when no cell is finite."""
+        return (self.total / self.count, self.peak) if self.count else (math.nan, math.nan)
+
+
 def _mean_max(grid: npt.NDArray[np.floating[Any]]) -> tuple[float, float]:
     """NaN-skipping mean and maximum of a grid (NaN, NaN when no cell is finite)."""
-    total, count, peak = 0.0, 0, -np.inf
-    for r in range(0, grid.shape[0], _STRIP_ROWS):
-        t, n, m = finite_sum_count_max(grid[r : r + _STRIP_ROWS])
-        total, count, peak = total + t, count + n, max(peak, m)
-    return (total / count, peak) if count else (float("nan"), float("nan"))
+    sums = DepthSums()
+    sums.add(grid)
+    return sums.mean_max
 
 
 def _describe_depth(depth: DepthInput) -> str:

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from hazardmap.mapping.coords import _mean_max, finite_sum_count_max
+from hazardmap.mapping.coords import DepthSums, _mean_max, finite_sum_count_max
 
 
 def _copying(part: np.ndarray) -> tuple[float, int, float]:
@@ -33,3 +34,34 @@ def test_mean_max__over_strips_with_and_without_nodata() -> None:
     assert peak == 2.0
     assert mean == (0.25 * (600 * 30 - 1) + 2.0) / (600 * 30)
     assert all(np.isnan(_mean_max(np.full((3, 3), np.nan, np.float32))))
+
+
+@pytest.mark.parametrize("depth", [0.45, 0.1, 1.7, 3, 0.0])
+def test_depth_sums__a_uniform_depth_as_its_layer_summed(depth: float) -> None:
+    """A uniform depth's shortcut gives the numbers of summing its float32 layer."""
+    grid = np.full((1300, 41), np.float32(depth), np.float32)
+    grid[:700] = np.nan  # the first strips hold no cell
+    grid[900, :5] = np.nan
+    sums = DepthSums.of(depth)
+    assert sums.uniform == float(depth)
+    sums.add(grid)
+    assert sums.mean_max == _mean_max(grid)
+    empty = DepthSums.of(depth)
+    empty.add(np.full((3, 3), np.nan, np.float32))
+    assert all(np.isnan(empty.mean_max))
+
+
+def test_depth_sums__arrays_and_flags_are_not_uniform() -> None:
+    assert DepthSums.of(np.zeros((2, 2))).uniform is None
+    assert DepthSums.of(None).uniform is None
+    assert DepthSums.of(True).uniform is None
+
+
+def test_depth_sums__parts_add_up_as_the_whole() -> None:
+    rng = np.random.default_rng(8)
+    grid = (rng.random((1100, 37)) * 2.0).astype(np.float32)
+    grid[rng.random(grid.shape) < 0.2] = np.nan
+    sums = DepthSums()
+    sums.add(grid[:512])
+    sums.add(grid[512:])
+    assert sums.mean_max == _mean_max(grid)
