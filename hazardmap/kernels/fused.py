@@ -395,17 +395,38 @@ class Components:
     labels: npt.NDArray[np.int32]  #: 1..n in W, 0 outside
     n: int  #: number of components
 
-    def hits(self, s: ScenarioArrays) -> Bool:
-        """Per label: does the component hold a triggerable cell of ``s``? (label 0: False)."""
-        hit = np.zeros(self.n + 1, dtype=bool)
+    def hits(self, s: ScenarioArrays, threads: int | None = None) -> Bool:
+        """Per label: does the component hold a triggerable cell of ``s``? (label 0: False).
+
+        Each thread marks its own array (no shared writes); they are OR-ed at the end."""
+        per_thread: dict[int, Bool] = {}
 
         def strip(r0: int, r1: int) -> None:
+            hit = per_thread.get(threading.get_ident())
+            if hit is None:
+                hit = per_thread[threading.get_ident()] = np.zeros(self.n + 1, dtype=bool)
             nb.mark_hits(self.labels[r0:r1], s.triggerable[r0:r1], hit)
 
         ny, nx = self.labels.shape
-        run_strips(strip, ny, nx, threads=1)
+        run_strips(strip, ny, nx, threads)
+        marks = list(per_thread.values()) or [np.zeros(self.n + 1, dtype=bool)]
+        hit = np.logical_or.reduce(marks) if len(marks) > 1 else marks[0]
         hit[0] = False
         return hit
+
+
+def same_cells(a: Bool, b: Bool, threads: int | None = None) -> bool:
+    """``np.array_equal(a, b)`` of two grids of one shape, compared by row strips in threads."""
+    if a.shape != b.shape:
+        return False
+    differ: list[bool] = []
+
+    def strip(r0: int, r1: int) -> None:
+        if not differ and not np.array_equal(a[r0:r1], b[r0:r1]):
+            differ.append(True)
+
+    run_strips(strip, a.shape[0], a.shape[1], threads)
+    return not differ
 
 
 def label_components(
@@ -429,7 +450,7 @@ def label_components(
     from hazardmap.kernels.connectivity import structure
 
     same = previous is not None and previous.connectivity == connectivity
-    if previous is not None and same and np.array_equal(previous.domain, s.domain):
+    if previous is not None and same and same_cells(previous.domain, s.domain):
         return previous, previous.hits(s)
     labels = previous.labels if previous is not None and reuse_labels else None
     if labels is None or labels.shape != s.domain.shape:

@@ -194,11 +194,29 @@ def _describe_depth(depth: DepthInput) -> str:
 
 
 def _georeference(ds: xr.Dataset, dem: xr.DataArray, crs: Any) -> xr.Dataset:
-    # inplace: rioxarray otherwise deep-copies every array (half the run time at 4096²)
-    ds.rio.write_crs(crs, grid_mapping_name="spatial_ref", inplace=True)
-    ds.rio.write_transform(dem.rio.transform(), inplace=True)
-    ds.rio.write_coordinate_system(inplace=True)
+    """The CRS, transform and coordinate attributes rioxarray writes, set on ``ds`` in place.
+
+    rioxarray writes them on a stand-in holding only the x and y coordinates, and they are
+    copied from it: its accessors, cached on every object they touch, form reference cycles
+    (object → accessor → object), and on ``ds`` those kept every layer alive after the
+    caller dropped the result, until Python's cycle collector ran (issue 13, session 7: the
+    next call then paid for freeing the last one's GBs). Same variables and attributes.
+    """
+    stand_in = xr.Dataset(coords={"y": ds["y"].variable, "x": ds["x"].variable})
+    stand_in.rio.write_crs(crs, grid_mapping_name="spatial_ref", inplace=True)
+    stand_in.rio.write_transform(dem.rio.transform(), inplace=True)
+    stand_in.rio.write_coordinate_system(inplace=True)
+    if "spatial_ref" in ds.coords:  # replaced at the end, as rioxarray does
+        del ds.coords["spatial_ref"]
+    ds.coords["spatial_ref"] = stand_in["spatial_ref"].variable
+    for axis in ("y", "x"):
+        ds.coords[axis].attrs.update(stand_in[axis].attrs)
+    for key in ("crs", "transform", "grid_mapping"):
+        ds.attrs.pop(key, None)
+    ds.encoding["grid_mapping"] = "spatial_ref"
     for name in ds.data_vars:
+        if {"y", "x"} <= set(ds[name].dims):
+            ds[name].encoding["grid_mapping"] = "spatial_ref"
         ds[name].attrs["grid_mapping"] = "spatial_ref"
     return ds
 

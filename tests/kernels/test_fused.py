@@ -257,6 +257,28 @@ def test_label_components__reused_only_for_the_same_domain() -> None:
     assert four is not comp
 
 
+def test_hits_and_same_cells__in_threads_as_in_one() -> None:
+    """Components.hits marks per thread and ORs; same_cells compares by strips: the answers
+    of one thread and of numpy, on a grid of many strips (the fixture's small strips)."""
+    rows = 60
+    assert rows * 40 > 10 * fused.STRIP_CELLS
+    z = _dem(rows, 40, 15) * np.float32(6.0)
+    slope, _ = _terrain(z, 5.0, 5.0)
+    out = _scenario(slope, _depth(z.shape, "field"), fused.ScenarioParams(300.0, 480.0))
+    comp, hit = fused.label_components(out, 8)
+    assert comp.n >= 2
+    ref = kconn.components_with_trigger(out.domain, out.triggerable == 1, 8)
+    _same(hit[comp.labels], ref)
+    _same(comp.hits(out, threads=2), comp.hits(out, threads=1))
+    other = out.domain.copy()
+    assert fused.same_cells(out.domain, other, threads=2)
+    for r in (0, rows // 2, rows - 1):
+        other[r, 7] = not other[r, 7]
+        assert not fused.same_cells(out.domain, other, threads=2)
+        other[r, 7] = not other[r, 7]
+    assert not fused.same_cells(out.domain, other[:-1])
+
+
 @pytest.mark.parametrize("n_scenarios", [1, 3])
 def test_map_hazard__fused_path_gives_the_fields_numbers(
     monkeypatch: pytest.MonkeyPatch, n_scenarios: int

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import gc
+import weakref
+
 import numpy as np
 import pytest
 
@@ -65,3 +68,26 @@ def test_depth_sums__parts_add_up_as_the_whole() -> None:
     sums.add(grid[:512])
     sums.add(grid[512:])
     assert sums.mean_max == _mean_max(grid)
+
+
+@pytest.mark.parametrize("n_scenarios", [1, 3])
+def test_map_hazard__result_freed_when_dropped(n_scenarios: int) -> None:
+    """No reference cycle holds map_hazard's layers: dropping the result frees them at once
+    (with the cycle collector off), not at Python's next collection."""
+    from hazardmap.mapping import map_hazard
+    from hazardmap.synthetic import synthetic_dem
+
+    dem = synthetic_dem("cone", (64, 48))
+    gc.collect()
+    gc.disable()
+    try:
+        ds = map_hazard(dem, {f"s{i}": 0.4 + 0.2 * i for i in range(n_scenarios)})
+        assert "crs_wkt" in ds["spatial_ref"].attrs  # georeferenced (not via ds.rio here:
+        # the caller's own use of the accessor caches it on ds, a cycle of its making)
+        layers = {n: weakref.ref(v.values) for n, v in ds.data_vars.items() if n != "elevation"}
+        assert len(layers) >= 9
+        del ds
+        alive = [n for n, ref in layers.items() if ref() is not None]
+    finally:
+        gc.enable()
+    assert alive == []
