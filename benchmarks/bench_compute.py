@@ -9,8 +9,10 @@ t(1), plus the child's CPU time and minor page faults (the shared machine's load
 wall times; CPU time and faults do not depend on it as much).
 
 Usage: ``python benchmarks/bench_compute.py --dem DEM.tif --base /path/to/old/checkout
-[--rounds 5] [--env NAME=VALUE ...]`` (without ``--dem``: the synthetic 8192² DEM of
-``bench_scale.py`` in a temporary directory; ``--size`` to change it).
+[--rounds 5] [--env NAME=VALUE ...] [--base-env NAME=VALUE ...]`` (without ``--dem``: the
+synthetic 8192² DEM of ``bench_scale.py`` in a temporary directory; ``--size`` to change
+it; ``--base-env``: for the base's children only, e.g. ``--base . --base-env
+NUMPY_MADVISE_HUGEPAGE=1`` compares this checkout with itself on huge pages).
 """
 
 from __future__ import annotations
@@ -96,11 +98,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--base", type=Path, required=True, help="the checkout to compare with")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--env", action="append", default=[], help="NAME=VALUE for the children")
+    ap.add_argument("--base-env", action="append", default=[], help="NAME=VALUE, base only")
     args = ap.parse_args(argv)
     extra_env = dict(e.split("=", 1) for e in args.env)
+    base_env = {**extra_env, **dict(e.split("=", 1) for e in args.base_env)}
+    envs = {"base": base_env, "this": extra_env}
     trees = {"base": args.base.resolve(), "this": REPO}
-    for tree in trees.values():
-        check_tree(tree, extra_env)
+    for name, tree in trees.items():
+        check_tree(tree, envs[name])
     with tempfile.TemporaryDirectory(prefix="hazardmap-compute-") as tmp:
         work = Path(tmp)
         dem = args.dem or write_dem(work / "dem.tif", args.size)
@@ -110,11 +115,12 @@ def main(argv: list[str] | None = None) -> int:
             g.append(gdaldem(dem, work))
             order = list(trees) if i % 2 == 0 else list(reversed(trees))
             for name in order:
-                runs[name].append(child(trees[name], dem, extra_env))
+                runs[name].append(child(trees[name], dem, envs[name]))
             print(f"  round {i + 1}/{args.rounds}, gdaldem {g[-1]:.2f} s", file=sys.stderr)
     print(f"gdaldem median {statistics.median(g):.2f} s over {args.rounds} rounds")
     for name in trees:
-        print(summary(f"{name} ({trees[name]})", runs[name], g))
+        extra = " ".join(f"{k}={v}" for k, v in envs[name].items())
+        print(summary(f"{name} ({trees[name]}{', ' + extra if extra else ''})", runs[name], g))
     return 0
 
 
