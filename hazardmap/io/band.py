@@ -23,6 +23,7 @@ from rasterio._err import CPLE_BaseError
 
 from hazardmap.exceptions import GridError, InputDataError
 from hazardmap.fields.grid import north_up_transform
+from hazardmap.io.masked_read import read_masked
 from hazardmap.io.opener import open_raster
 from hazardmap.kernels.fused import finite_range
 
@@ -101,7 +102,7 @@ class BandHeader:
         window = rasterio.windows.Window(c0, f0, c1 - c0, f1 - f0)
         with open_raster(self.path, self.what) as ds:
             try:
-                data: RawBand = ds.read(self.band, window=window, masked=True)
+                data: RawBand = read_masked(ds, self.band, window)  # issue 13: decoded once
             except _READ_ERRORS as exc:
                 raise InputDataError(
                     f"{self.what} {self.path}: cannot read band {self.band} ({exc}): the file "
@@ -113,10 +114,13 @@ class BandHeader:
         return (value * self.scale + self.offset) * self.z_factor
 
     def values(self, raw: RawBand) -> npt.NDArray[np.float32]:
-        """Raw values as float32 with scale/offset and unit applied, nodata NaN."""
+        """Raw values as float32 with scale/offset and unit applied, nodata NaN.
+
+        The raw band is spent: a float32 band's own buffer becomes the result (issue 13:
+        no copy of the grid; every caller drops ``raw`` after this)."""
         stored = np.asarray(raw.data)
         if self.scale == 1.0 and self.offset == 0.0 and self.z_factor == 1.0:
-            out = stored.astype(np.float32)
+            out = stored.astype(np.float32, copy=False)
         else:
             with np.errstate(over="ignore", invalid="ignore"):
                 metres = (stored.astype(np.float64) * self.scale + self.offset) * self.z_factor

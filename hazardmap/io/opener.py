@@ -97,6 +97,7 @@ from rasterio._err import CPLE_BaseError
 from rasterio.io import DatasetReader
 
 from hazardmap.exceptions import InputDataError, ResourceError
+from hazardmap.kernels.cores import usable_threads
 
 #: GDAL drivers that reach the network or read service/index descriptions; skipped. Only
 #: drivers of the rasterio wheel's GDAL (3.10) are named: GDAL warns on unknown names.
@@ -474,7 +475,8 @@ def open_raster(path: Path | str, what: str, max_cells: int | None = None) -> Da
     name = check_source(path, what)
     where = f"{what} {name}"
     try:
-        with rasterio.Env(**HARDENED_GDAL_OPTIONS), warnings.catch_warnings(record=True) as caught:
+        env = rasterio.Env(**HARDENED_GDAL_OPTIONS, GDAL_NUM_THREADS=str(usable_threads()))
+        with env, warnings.catch_warnings(record=True) as caught:  # (threads: decode, issue 13)
             warnings.simplefilter("always", rasterio.errors.NotGeoreferencedWarning)
             ds = DatasetReader(name, driver=list(ALLOWED_DRIVERS))
     except (rasterio.errors.RasterioError, CPLE_BaseError) as exc:

@@ -1,0 +1,92 @@
+"""A band window read with its nodata masked, decoded once (issue 13, session 7).
+
+``rasterio``'s ``read(masked=True)`` asks GDAL for the band's mask too; when that mask is
+the nodata value's (``GMF_NODATA``), GDAL's nodata mask band reads — decodes — the window a
+second time to compare it with the nodata value. An 8192² ZSTD DEM: 1.49 s masked against
+0.67 s plain. :func:`read_masked` reads the window once and compares in numpy exactly as
+GDAL's ``GDALNoDataMaskBand`` does (``gcore/gdalnodatamaskband.cpp``):
+
+- integer bands (8 to 32 bits): equal to the nodata value cast to the band's type (C++
+  ``static_cast``: truncated toward zero);
+- float bands: NaN where the nodata value is NaN, else GDAL's ``ARE_REAL_EQUAL``: equal, or
+  ``|v − nodata| < FLT_EPSILON · |v + nodata| · 2`` in the band's precision (float16 bands in
+  float32, as GDAL's work type).
+
+Any other mask (alpha band, per-dataset or internal mask, all valid, 64-bit or complex
+values) is read by rasterio as before. The result is the masked array rasterio returns
+(same data, same mask, the nodata value as fill value); tests compare the two on every case.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from rasterio.enums import MaskFlags
+from rasterio.windows import Window
+
+#: Band types compared here (the others keep rasterio's masked read).
+_INTEGERS = frozenset({"uint8", "int8", "uint16", "int16", "uint32", "int32"})
+_FLOATS: dict[str, type[np.floating[Any]]] = {
+    "float16": np.float32,
+    "float32": np.float32,
+    "float64": np.float64,
+}
+
+_FLT_EPSILON = float(np.finfo(np.float32).eps)
+
+
+#: Rows compared at a time (bounded temporaries).
+_STRIP_ROWS = 256
+
+
+def nodata_mask(data: npt.NDArray[Any], nodata: float) -> npt.NDArray[np.bool_]:
+    """True where GDAL's nodata mask band says nodata (its value 0), for the band types of
+    :data:`_INTEGERS` and :data:`_FLOATS`; compared by row strips (no full-size temporaries)."""
+    out = np.empty(data.shape, dtype=bool)
+    for r0 in range(0, data.shape[0], _STRIP_ROWS):
+        rows = slice(r0, r0 + _STRIP_ROWS)
+        out[rows] = _nodata_strip(data[rows], nodata)
+    return out
+
+
+def _nodata_strip(data: npt.NDArray[Any], nodata: float) -> npt.NDArray[np.bool_]:
+    kind = data.dtype.name
+    if kind in _INTEGERS:
+        same: npt.NDArray[np.bool_] = np.equal(data, data.dtype.type(int(nodata)))
+        return same
+    work = _FLOATS[kind]
+    values = data.astype(work, copy=False)
+    nd = work(nodata)
+    if math.isnan(float(nd)):
+        nan: npt.NDArray[np.bool_] = np.isnan(values)
+        return nan
+    with np.errstate(over="ignore", invalid="ignore"):
+        near: npt.NDArray[np.bool_] = np.abs(values - nd) < (
+            work(_FLT_EPSILON) * np.abs(values + nd) * work(2)
+        )
+    near |= values == nd
+    return near
+
+
+def fast_nodata(ds: Any, band: int) -> float | None:
+    """The band's nodata value if its mask is that value's alone and :func:`nodata_mask`
+    knows its type; None where rasterio's masked read is kept."""
+    flags = list(ds.mask_flag_enums[band - 1])
+    nodata = ds.nodatavals[band - 1]
+    dtype = ds.dtypes[band - 1]
+    known = dtype in _INTEGERS or dtype in _FLOATS
+    return float(nodata) if flags == [MaskFlags.nodata] and nodata is not None and known else None
+
+
+def read_masked(ds: Any, band: int, window: Window) -> np.ma.MaskedArray[Any, Any]:
+    """``ds.read(band, window=window, masked=True)``, decoding the window once where the mask
+    is the nodata value's (:func:`fast_nodata`)."""
+    nodata = fast_nodata(ds, band)
+    if nodata is None:
+        masked: np.ma.MaskedArray[Any, Any] = ds.read(band, window=window, masked=True)
+        return masked
+    data = ds.read(band, window=window)
+    return np.ma.MaskedArray(data, mask=nodata_mask(data, nodata), fill_value=nodata)
