@@ -4,6 +4,6 @@ argparse and printing only; the work is done by the services below the CLI. Impo
 package (and ``hazardmap --help``) stays light: heavy imports happen inside the commands.
 """
 
-from hazardmap.cli.main import build_parser, main
+from hazardmap.cli.main import build_parser, console_main, main
 
-__all__ = ["build_parser", "main"]
+__all__ = ["build_parser", "console_main", "main"]

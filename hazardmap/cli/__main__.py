@@ -1,8 +1,6 @@
 """``python -m hazardmap.cli``: the same as the ``hazardmap`` console script."""
 
-import sys
-
-from hazardmap.cli.main import main
+from hazardmap.cli.main import console_main
 
 if __name__ == "__main__":  # pragma: no branch
-    sys.exit(main())
+    console_main()

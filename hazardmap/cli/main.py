@@ -9,6 +9,7 @@ command imports what it needs when it runs.
 from __future__ import annotations
 
 import argparse
+import atexit
 import logging
 import os
 import signal
@@ -152,5 +153,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def console_main() -> NoReturn:
+    """The ``hazardmap`` console script and ``python -m hazardmap.cli``: :func:`main`, then
+    a quick exit (issue 13, session 7).
+
+    When main returns, the outputs are written and committed. Python's teardown of the
+    numerical stack (every module, the heap) would then take 0.4–1 s more: 0.45 s after a
+    DEM read, ~1 s after the 8192² standard job. The exit handlers still run (the temporary
+    VRT and series directories, logging), the standard streams are flushed, and the process
+    ends with ``os._exit``. A thread other than daemons still alive, ``-X dev`` or coverage
+    measuring subprocesses keep the full teardown.
+    """
+    code = main()
+    others = [t for t in threading.enumerate() if t is not threading.main_thread() and not t.daemon]
+    if others or sys.flags.dev_mode or "COVERAGE_PROCESS_START" in os.environ:
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more to say
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    console_main()

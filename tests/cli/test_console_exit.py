@@ -1,0 +1,73 @@
+"""The console script's quick exit (issue 13, session 7): main's exit code and output, the
+exit handlers run, the full teardown kept while another thread works."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+
+#: argv[1]: marker an exit handler writes; argv[2]: "thread" to leave a worker thread
+#: running past the end of the run (it waits for the committed output, then 1 s more);
+#: argv[3:]: the hazardmap command line.
+SCRIPT = """
+import atexit, sys, threading, time
+from pathlib import Path
+marker, mode, argv = Path(sys.argv[1]), sys.argv[2], sys.argv[3:]
+atexit.register(lambda: marker.write_text("exit handler ran"))
+if mode == "thread":
+    def late() -> None:
+        done = marker.parent / "out" / "hazard.nc"
+        for _ in range(6000):
+            if done.exists():
+                break
+            time.sleep(0.05)
+        time.sleep(1.0)
+        marker.with_suffix(".thread").write_text("thread finished")
+    threading.Thread(target=late).start()
+sys.argv = ["hazardmap", *argv]
+from hazardmap.cli.main import console_main
+console_main()
+"""
+
+
+def _run(tmp_path: Path, mode: str, *argv: str) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    env.pop("COVERAGE_PROCESS_START", None)
+    marker = tmp_path / "marker.txt"
+    cmd = [sys.executable, "-c", SCRIPT, str(marker), mode, *argv]
+    return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+
+
+def _workflow(tmp_path: Path) -> Path:
+    wf = tmp_path / "small.toml"
+    wf.write_text(
+        '[dem]\nsynthetic = "cone"\nsize = 40\n[[scenario]]\nname = "a"\ndepth_m = 0.5\n'
+        f'[output]\ndir = "{tmp_path / "out"}"\nformats = ["netcdf", "geotiff"]\n'
+    )
+    return wf
+
+
+def test_a_run_exits_quickly_with_its_output_and_exit_handlers(tmp_path: Path) -> None:
+    p = _run(tmp_path, "plain", "run", str(_workflow(tmp_path)))
+    assert p.returncode == 0, p.stderr
+    assert "outputs in" in p.stdout.splitlines()[-1]  # the last line was flushed
+    assert (tmp_path / "out" / "hazard.nc").is_file()
+    assert (tmp_path / "marker.txt").read_text() == "exit handler ran"
+
+
+def test_an_error_keeps_mains_exit_code_and_message(tmp_path: Path) -> None:
+    p = _run(tmp_path, "plain", "run", str(tmp_path / "missing.toml"))
+    assert p.returncode not in (0, 1), p.stderr  # a hazardmap error code, not a crash
+    assert "hazardmap: error:" in p.stderr and "missing.toml" in p.stderr
+    assert (tmp_path / "marker.txt").read_text() == "exit handler ran"
+
+
+def test_a_working_thread_gets_the_full_teardown(tmp_path: Path) -> None:
+    p = _run(tmp_path, "thread", "run", str(_workflow(tmp_path)))
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "marker.thread").read_text() == "thread finished"
+    assert (tmp_path / "marker.txt").read_text() == "exit handler ran"
