@@ -231,9 +231,10 @@ class _Writers:
         if "geotiff" in formats:
             self._open_tifs(ds, stage, tags)
         self.pool = ThreadPoolExecutor(1, thread_name_prefix="strip-writer")
+        self.tif_pool = ThreadPoolExecutor(1, thread_name_prefix="strip-tif")  # session 7
         self.cog_pool = ThreadPoolExecutor(2, thread_name_prefix="cog-copy")
         self.side_pool = ThreadPoolExecutor(1, thread_name_prefix="strip-side")
-        self.pending: Future[None] | None = None
+        self.pending: list[Future[None]] = []
         self.side_jobs: list[Future[None]] = []
         self.buffers: dict[tuple[str, int], Arr] = {}
         self.submitted = 0
@@ -255,21 +256,28 @@ class _Writers:
         self, r0: int, layers: list[tuple[str, int | None, Arr]], after: Callable[[], None]
     ) -> None:
         """Write ``layers`` (name, scenario index, rows from ``r0``) while the caller computes
-        the next strip; ``after`` (sums of the strip) runs in the worker too."""
+        the next strip: the NetCDF rows and ``after`` (sums of the strip) in one worker, the
+        GeoTIFF rows in another (each in strip order: the statistics' digits)."""
         self.wait()
-        self.pending = self.pool.submit(self._write, r0, layers, after)
+        self.pending = [
+            self.pool.submit(self._write_nc, r0, layers, after),
+            self.tif_pool.submit(self._write_tifs, r0, layers),
+        ]
         self.submitted += 1
 
-    def _write(
+    def _write_nc(
         self, r0: int, layers: list[tuple[str, int | None, Arr]], after: Callable[[], None]
     ) -> None:
         for name, index, values in layers:
             if self.nc is not None and name != "hillshade":
                 self.nc.write(name, values, r0, index)
+        after()
+
+    def _write_tifs(self, r0: int, layers: list[tuple[str, int | None, Arr]]) -> None:
+        for name, index, values in layers:
             tif = self.tifs.get((name, index))
             if tif is not None:
                 tif.write(values, r0)
-        after()
 
     def buffer(self, name: str, rows: int, cols: int, dtype: type[np.generic]) -> Arr:
         """A strip's work array, reused every other strip: the strip in the worker has the
@@ -286,9 +294,11 @@ class _Writers:
         self.side_jobs.append(self.side_pool.submit(job))
 
     def wait(self) -> None:
-        if self.pending is not None:
-            self.pending.result()
-            self.pending = None
+        pending, self.pending = self.pending, []
+        for job in pending:  # both finished before an error is raised: no writer left running
+            job.exception()
+        for job in pending:
+            job.result()
 
     def finish(self, names: tuple[str, ...]) -> list[Future[None]]:
         """COG copies of the layers ``names`` (all scenarios), two at a time."""
@@ -307,7 +317,7 @@ class _Writers:
         try:
             self.wait()
         finally:
-            for pool in (self.side_pool, self.cog_pool, self.pool):
+            for pool in (self.side_pool, self.cog_pool, self.tif_pool, self.pool):
                 pool.shutdown()
             for t in self.tifs.values():
                 t.abort()
