@@ -295,10 +295,9 @@ class _Writers:
 
     def wait(self) -> None:
         pending, self.pending = self.pending, []
-        for job in pending:  # both finished before an error is raised: no writer left running
-            job.exception()
-        for job in pending:
-            job.result()
+        errors = [e for job in pending if (e := job.exception()) is not None]  # both finished
+        if errors:  # before an error is raised: no writer left running
+            raise errors[0]
 
     def finish(self, names: tuple[str, ...]) -> list[Future[None]]:
         """COG copies of the layers ``names`` (all scenarios), two at a time."""
@@ -310,6 +309,12 @@ class _Writers:
         for key in [k for k in self.tifs if k[0] in names]:
             del self.tifs[key]
         return [self.cog_pool.submit(t.finish) for t in done]
+
+    def close_netcdf(self, coords: Mapping[str, Arr]) -> None:
+        """Close the NetCDF (setting ``coords``) and flush it to disk, once every strip is in."""
+        nc, self.nc = self.nc, None
+        if nc is not None:
+            nc.close(coords, flush=True)
 
     def close(self, coords: Mapping[str, Arr] | None = None) -> None:
         """Wait for the writers, remove unfinished temporaries, close the NetCDF (setting
@@ -446,6 +451,7 @@ def _stream(
             s.flags = _flags_view(s.flags, slice(0, 0), [])  # W, F, T no longer needed
         del previous
         copies += w.finish(("remote_trigger", "hazard_class"))
+        w.close_netcdf(coords)  # flushed to disk while the last COG copies run
         for future in copies:
             future.result()
     finally:

@@ -202,12 +202,14 @@ def _finish(stage: Path) -> None:
     """Mark the stage as a hazardmap output and flush every file to disk."""
     (stage / MARKER).write_text(MARKER_TEXT, encoding="utf-8")
     for path in sorted(stage.rglob("*"), reverse=True):
-        _fsync(path)
-    _fsync(stage)
+        fsync_path(path)
+    fsync_path(stage)
     os.chmod(stage, 0o755)
 
 
-def _fsync(path: Path) -> None:
+def fsync_path(path: Path) -> None:
+    """Flush one file (or directory) to disk. Writers may flush a big file as soon as it is
+    complete, while the run goes on; the commit's flush then finds it written."""
     fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)

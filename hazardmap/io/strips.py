@@ -34,6 +34,7 @@ from hazardmap.fields.layers import FLAG_NODATA
 from hazardmap.io import geotiff, hdf5_chunks
 from hazardmap.io.band_stats import STRIP_ROWS, BandStats
 from hazardmap.io.netcdf import _stored
+from hazardmap.io.staging import fsync_path
 from hazardmap.io.styles import is_categorical, write_qml
 
 #: Row alignment of the strips: the NetCDF chunk (512) and the statistics' strip rows.
@@ -60,13 +61,18 @@ class NetcdfRows:
         stored = _stored(values[(None,) * len(lead)], dset.dtype, values.dtype == np.uint8)
         hdf5_chunks.write_block(dset, stored, (*lead, r0, 0))
 
-    def close(self, coords: Mapping[str, npt.NDArray[Any]] | None = None) -> None:
-        """Close the file, then set the values of small ``coords`` variables (netCDF4)."""
+    def close(
+        self, coords: Mapping[str, npt.NDArray[Any]] | None = None, flush: bool = False
+    ) -> None:
+        """Close the file, then set the values of small ``coords`` variables (netCDF4);
+        ``flush``: then flush it to disk (the staging commit's flush finds it written)."""
         self.file.close()
         if coords:
             with netCDF4.Dataset(self.path, "a") as nc:
                 for name, values in coords.items():
                     nc[name][:] = values
+        if flush:
+            fsync_path(self.path)
 
 
 class GeotiffRows:
@@ -123,6 +129,7 @@ class GeotiffRows:
         if self.categorical:
             geotiff.write_category_names(self.path, geotiff._category_names(self.da))
         write_qml(self.da, self.path)
+        fsync_path(self.path)  # now, in the copy's thread: the commit's flush finds it written
 
     def abort(self) -> None:
         """Close and remove the temporary file (a failed run)."""
