@@ -107,7 +107,7 @@ def _depth_stats(depth: xr.DataArray, inputs: list[ScenarioInput]) -> dict[str, 
         return {}
     stats = []
     for k, inp in enumerate(inputs):
-        sums = DepthSums.of(inp.depth if inp.wind is None else None)
+        sums = DepthSums.of(inp.depth, inp.wind)
         sums.add(np.asarray(depth.isel(scenario=k).values))
         stats.append(sums.mean_max)
     if not any(np.isfinite(mx) for _, mx in stats):
@@ -157,9 +157,10 @@ class DepthSums:
     peak: float = -np.inf
 
     @classmethod
-    def of(cls, depth: object) -> DepthSums:
-        """Sums of a scenario's layer whose depth input is ``depth`` (None: not uniform)."""
-        if isinstance(depth, int | float) and not isinstance(depth, bool):
+    def of(cls, depth: object, wind: object = None) -> DepthSums:
+        """Sums of a scenario's layer whose depth input is ``depth`` with ``wind`` loading:
+        uniform for a number without wind."""
+        if isinstance(depth, int | float) and not isinstance(depth, bool) and wind is None:
             return cls(uniform=float(depth))
         return cls()
 
@@ -178,13 +179,6 @@ class DepthSums:
     def mean_max(self) -> tuple[float, float]:
         """(mean, maximum); NaN, NaN when no cell is finite."""
         return (self.total / self.count, self.peak) if self.count else (math.nan, math.nan)
-
-
-def _mean_max(grid: npt.NDArray[np.floating[Any]]) -> tuple[float, float]:
-    """NaN-skipping mean and maximum of a grid (NaN, NaN when no cell is finite)."""
-    sums = DepthSums()
-    sums.add(grid)
-    return sums.mean_max
 
 
 def _describe_depth(depth: DepthInput) -> str:

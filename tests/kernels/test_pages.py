@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +59,16 @@ def test_no_reporting_keeps_huge_pages(tmp_path: Path, kwargs: dict[str, Any], w
 
 def test_an_empty_sysfs_reports_nothing(tmp_path: Path) -> None:
     assert not pages.reports_free_pages(tmp_path / "absent")
+
+
+@pytest.fixture(autouse=True)
+def _huge_pages_on() -> Iterator[None]:
+    """numpy asking for huge pages before each test (whatever this machine's default), so
+    that switching them off shows; the setting restored after."""
+    setter = np._core.multiarray._set_madvise_hugepage  # type: ignore[attr-defined]
+    previous = setter(True)
+    yield
+    setter(previous)
 
 
 def _huge() -> bool:

@@ -8,7 +8,16 @@ import weakref
 import numpy as np
 import pytest
 
-from hazardmap.mapping.coords import DepthSums, _mean_max, finite_sum_count_max
+from hazardmap.mapping.coords import DepthSums, finite_sum_count_max
+
+
+def _mean_max(grid: np.ndarray) -> tuple[float, float]:
+    """The reference: finite sums of 512-row strips added in order (as before DepthSums)."""
+    total, count, peak = 0.0, 0, -np.inf
+    for r in range(0, grid.shape[0], 512):
+        t, n, m = finite_sum_count_max(grid[r : r + 512])
+        total, count, peak = total + t, count + n, max(peak, m)
+    return (total / count, peak) if count else (float("nan"), float("nan"))
 
 
 def _copying(part: np.ndarray) -> tuple[float, int, float]:
@@ -30,13 +39,18 @@ def test_finite_sum_count_max__same_bits_as_summing_the_finite_values_out() -> N
 
 
 def test_mean_max__over_strips_with_and_without_nodata() -> None:
+    sums = DepthSums()
     grid = np.full((1100, 30), 0.25, np.float32)
     grid[600:, :] = np.nan
     grid[10, 3] = 2.0
-    mean, peak = _mean_max(grid)
+    sums.add(grid)
+    mean, peak = sums.mean_max
     assert peak == 2.0
     assert mean == (0.25 * (600 * 30 - 1) + 2.0) / (600 * 30)
-    assert all(np.isnan(_mean_max(np.full((3, 3), np.nan, np.float32))))
+    assert (mean, peak) == _mean_max(grid)
+    empty = DepthSums()
+    empty.add(np.full((3, 3), np.nan, np.float32))
+    assert all(np.isnan(empty.mean_max))
 
 
 @pytest.mark.parametrize("depth", [0.45, 0.1, 1.7, 3, 0.0])
@@ -58,6 +72,7 @@ def test_depth_sums__arrays_and_flags_are_not_uniform() -> None:
     assert DepthSums.of(np.zeros((2, 2))).uniform is None
     assert DepthSums.of(None).uniform is None
     assert DepthSums.of(True).uniform is None
+    assert DepthSums.of(0.5, wind=object()).uniform is None  # wind-loaded: not uniform
 
 
 def test_depth_sums__parts_add_up_as_the_whole() -> None:
