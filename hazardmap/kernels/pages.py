@@ -1,4 +1,4 @@
-"""Which memory pages fresh arrays ask for (issue 13, session 7).
+"""Which memory pages fresh arrays ask for, and faulting them in early (issue 13, sessions 7-8).
 
 numpy asks Linux for transparent huge pages (``madvise(MADV_HUGEPAGE)``) for every array of
 4 MiB or more. On a machine of its own a huge page is cheaper to fault in than 512 small
@@ -13,16 +13,24 @@ such a VM (2 cores, reporting order 9 = one huge page): first-touch of a 2 GiB a
 :func:`small_pages` turns numpy's request off while hazardmap computes on such a machine,
 and leaves it alone elsewhere, or where the user set ``NUMPY_MADVISE_HUGEPAGE`` (numpy's own
 switch: the user's choice wins).
+
+:func:`populate` and :class:`Prefault` (session 8) fault an array's pages in without
+writing it (Linux's ``MADV_POPULATE_WRITE``), ~1.1 µs a 4 KiB page here against ~1.6 µs for
+first-touch faults. ``map_hazard`` faults the later scenarios' layers in on the core that
+is idle while scipy labels the first scenario's collapse domain on the other.
 """
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import os
-from collections.abc import Callable, Iterator
+import sys
+import threading
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import ParamSpec, TypeVar
+from typing import Any, ParamSpec, TypeVar
 
 import numpy as np
 
@@ -101,3 +109,56 @@ def on_small_pages(func: Callable[P, R]) -> Callable[P, R]:
             return func(*args, **kwargs)
 
     return wrapper
+
+
+#: Linux's ``MADV_POPULATE_WRITE`` (5.14+): fault pages in as if written, without writing.
+MADV_POPULATE_WRITE = 23
+PAGE_BYTES = 4096
+
+
+@functools.cache
+def _madvise() -> Callable[[int, int, int], int] | None:
+    """libc's ``madvise`` (None where there is none: not Linux, no libc)."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.madvise
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+def populate(array: np.ndarray[Any, Any]) -> bool:
+    """Fault in the whole pages of a C-contiguous array's memory (``MADV_POPULATE_WRITE``)
+    without touching its values: safe while other threads write to it. False where the
+    kernel cannot (older than Linux 5.14, not Linux, not contiguous): nothing is done."""
+    madvise = _madvise()
+    if madvise is None or not array.flags.c_contiguous or array.nbytes < PAGE_BYTES:
+        return False
+    addr = int(array.ctypes.data)
+    start = -(-addr // PAGE_BYTES) * PAGE_BYTES
+    end = (addr + array.nbytes) // PAGE_BYTES * PAGE_BYTES
+    return end <= start or madvise(start, end - start, MADV_POPULATE_WRITE) == 0
+
+
+class Prefault:
+    """Fault in arrays' pages in a background thread (while the caller runs on one core).
+
+    The arrays must stay alive until :meth:`join`; their values are never changed."""
+
+    def __init__(self, arrays: Iterable[np.ndarray[Any, Any]]) -> None:
+        self.arrays = list(arrays)
+        self.thread = threading.Thread(target=self._run, name="prefault", daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        for array in self.arrays:
+            if not populate(array):
+                return
+
+    def join(self) -> None:
+        self.thread.join()
+        self.arrays.clear()

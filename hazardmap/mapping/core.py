@@ -29,7 +29,7 @@ from hazardmap.io.dem import check_dem_values
 from hazardmap.io.depth import check_depth_values, depth_array
 from hazardmap.kernels import fused as kfused
 from hazardmap.kernels.extent import ExtentSpec
-from hazardmap.kernels.pages import on_small_pages
+from hazardmap.kernels.pages import Prefault, on_small_pages
 from hazardmap.mapping.coords import _georeference, _global_attrs, _stack_scenarios
 from hazardmap.mapping.inputs import DepthInput, ScenarioInput
 from hazardmap.workflow import WindSpec
@@ -105,6 +105,8 @@ class _Run:
     #: until :func:`kfused.classes_into` overwrites them cell by cell (2 B/cell fewer pages)
     single: bool = False
     stacks: dict[str, npt.NDArray[Any]] = field(default_factory=dict)
+    #: issue 13, session 8: the later scenarios' stacks faulted in while W is labelled
+    prefault: list[Prefault] = field(default_factory=list)
 
 
 def _extent_layers(
@@ -194,6 +196,9 @@ def _fused_layers(
     s_deg = np.asarray(run.terrain["slope"].values)
     out, remote, hazard = _outputs(run, k, s_deg.shape)
     kfused.scenario_into(s_deg, depth, params, out)
+    if k == 0 and run.stacks:  # scipy labels W on one core: fault the next ones in meanwhile
+        later = range(1, len(next(iter(run.stacks.values()))))
+        run.prefault.append(Prefault(run.stacks[n][i] for i in later for n in STANDARD_LAYERS))
     comp, hit = _components(run, out)
     kfused.classes_into(out, (comp.labels, hit), remote, hazard)
     if not run.single:
@@ -307,12 +312,16 @@ def map_hazard(
     run = _make_run(
         dem, inputs, density_kg_m3, tau_star_pa, connectivity, layers, forest, roughness, runout
     )
-    per_scenario = [
-        _scenario_layers(name, inp, run, k)
-        for k, (name, inp) in enumerate(
-            tqdm(inputs.items(), desc="scenarios", unit="scenario", disable=None, leave=False)
-        )
-    ]
+    try:
+        per_scenario = [
+            _scenario_layers(name, inp, run, k)
+            for k, (name, inp) in enumerate(
+                tqdm(inputs.items(), desc="scenarios", unit="scenario", disable=None, leave=False)
+            )
+        ]
+    finally:
+        for p in run.prefault:
+            p.join()
     scen = _stack_scenarios(per_scenario, inputs, density_kg_m3, tau_star_pa, run.stacks)
     terrain = run.terrain if forest is None else run.terrain.assign(forest_cover=forest.layer())
     ds = xr.merge(

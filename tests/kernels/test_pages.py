@@ -125,3 +125,82 @@ def test_entry_points_run_on_small_pages(monkeypatch: pytest.MonkeyPatch) -> Non
     with pytest.raises(RuntimeError, match="stop here"):
         pipeline.run_workflow(object(), Path("unused"), overwrite=True)  # type: ignore[arg-type]
     assert seen == [False, False] and _huge() == before
+
+
+def _resident_bytes() -> int:
+    """This process's resident set (Linux ``/proc/self/statm``, pages)."""
+    return int(Path("/proc/self/statm").read_text().split()[1]) * pages.PAGE_BYTES
+
+
+def _populating() -> bool:
+    probe = np.empty(1 << 20, np.uint8)
+    return pages.populate(probe)
+
+
+needs_populate = pytest.mark.skipif(
+    not Path("/proc/self/statm").exists() or not _populating(),
+    reason="MADV_POPULATE_WRITE needs Linux 5.14+",
+)
+
+
+@needs_populate
+def test_populate_faults_pages_in_without_writing() -> None:
+    """The pages of a fresh array become resident; values written before stay as they are."""
+    before = _resident_bytes()
+    a = np.empty(64 << 20, np.uint8)
+    a[:4096] = 7  # one page written before
+    assert pages.populate(a)
+    assert _resident_bytes() - before >= (64 << 20) - 2 * pages.PAGE_BYTES  # the edges
+    assert (a[:4096] == 7).all()
+
+
+@needs_populate
+def test_prefault_keeps_what_other_threads_write() -> None:
+    """While the background thread faults pages in, the caller's writes all land."""
+    arrays = [np.empty(16 << 20, np.float32) for _ in range(4)]
+    prefault = pages.Prefault(arrays)
+    for i, a in enumerate(arrays):
+        a[:] = i + 0.5  # races with the populating thread
+    prefault.join()
+    assert not prefault.thread.is_alive() and prefault.arrays == []
+    for i, a in enumerate(arrays):
+        assert (a == i + 0.5).all()
+
+
+def test_populate_refuses_what_it_cannot_fault_in() -> None:
+    """Non-contiguous or sub-page arrays: nothing done, False."""
+    assert not pages.populate(np.empty((64, 4096), np.uint8)[:, ::2])
+    assert not pages.populate(np.empty(16, np.uint8))
+
+
+def test_the_later_scenarios_are_prefaulted_while_w_is_labelled(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """map_hazard with several fused scenarios: scenario 0's labelling starts a Prefault of
+    the later scenarios' stacks (each layer of each), joined before map_hazard returns;
+    a single scenario starts none. The layers equal those of one call per scenario."""
+    import hazardmap.mapping.core as core
+    from hazardmap.synthetic import synthetic_dem
+
+    started: list[pages.Prefault] = []
+
+    class Spy(pages.Prefault):
+        def __init__(self, arrays: Any) -> None:
+            super().__init__(arrays)
+            self.shapes = [a.shape for a in self.arrays]
+            started.append(self)
+
+    monkeypatch.setattr(core, "Prefault", Spy)
+    dem = synthetic_dem("bowl", (96, 80))
+    depths = {"a": 0.3, "b": 0.6, "c": 0.9}
+    ds = core.map_hazard(dem, depths)
+    assert len(started) == 1 and not started[0].thread.is_alive()
+    layers = ("snow_depth", "slab_thickness", "shear_stress", "stress_ratio")
+    layers += ("triggerable", "remote_trigger", "hazard_class")
+    assert started[0].shapes == [(96, 80)] * (2 * len(layers))
+    core.map_hazard(dem, {"a": 0.3})
+    assert len(started) == 1
+    for name, depth in depths.items():
+        one = core.map_hazard(dem, {name: depth})
+        for layer in layers:
+            np.testing.assert_array_equal(ds[layer].sel(scenario=name), one[layer].isel(scenario=0))
