@@ -264,6 +264,20 @@ def _as_input(value: DepthInput | ScenarioInput) -> ScenarioInput:
     return value if isinstance(value, ScenarioInput) else ScenarioInput(depth=value)
 
 
+def _every_scenario(inputs: Mapping[str, ScenarioInput], run: _Run) -> list[xr.Dataset]:
+    """Each scenario's layers, in order; the prefaulting thread joined before returning."""
+    try:
+        return [
+            _scenario_layers(name, inp, run, k)
+            for k, (name, inp) in enumerate(
+                tqdm(inputs.items(), desc="scenarios", unit="scenario", disable=None, leave=False)
+            )
+        ]
+    finally:
+        for p in run.prefault:
+            p.join()
+
+
 @on_small_pages  # issue 13, session 7: no huge pages where they cost host faults
 def map_hazard(
     dem: xr.DataArray,
@@ -312,16 +326,7 @@ def map_hazard(
     run = _make_run(
         dem, inputs, density_kg_m3, tau_star_pa, connectivity, layers, forest, roughness, runout
     )
-    try:
-        per_scenario = [
-            _scenario_layers(name, inp, run, k)
-            for k, (name, inp) in enumerate(
-                tqdm(inputs.items(), desc="scenarios", unit="scenario", disable=None, leave=False)
-            )
-        ]
-    finally:
-        for p in run.prefault:
-            p.join()
+    per_scenario = _every_scenario(inputs, run)
     scen = _stack_scenarios(per_scenario, inputs, density_kg_m3, tau_star_pa, run.stacks)
     terrain = run.terrain if forest is None else run.terrain.assign(forest_cover=forest.layer())
     ds = xr.merge(
