@@ -67,6 +67,12 @@ COG_OPTIONS: dict[str, Any] = {
     "num_threads": "ALL_CPUS",
 }
 
+#: Issue 13, session 8: the COG driver computes the overviews into a temporary GeoTIFF beside
+#: the output, then copies them into it; by default that temporary is ZSTD-compressed, i.e.
+#: encoded once and decoded once more. Uncompressed (GDAL's ``COG_TMP_COMPRESSION``) the COG
+#: is byte for byte the same file: an 8192² float layer 3.1-3.9 s of CPU before, 2.5-2.8 s.
+COG_TEMPORARY = {"COG_TMP_COMPRESSION": "NONE"}
+
 #: Issue 13: layers up to this size are compressed in one thread (2 loaded cores: 555×490
 #: 27 ms vs 41 ms on ALL_CPUS, 2048² 0.34 vs 0.53 s); rows per strip put into /vsimem.
 SMALL_COG_CELLS, ENCODE_ROWS = 2048 * 2048, 1024
@@ -203,7 +209,8 @@ def copy_cog(
     opts = COG_OPTIONS if options is None else options
     if src.width * src.height <= SMALL_COG_CELLS:  # threads cost more than they save
         opts = {k: v for k, v in opts.items() if k != "num_threads"}
-    rasterio.shutil.copy(src, str(path), driver="COG", overview_resampling=resampling, **opts)
+    with rasterio.Env(**COG_TEMPORARY):
+        rasterio.shutil.copy(src, str(path), driver="COG", overview_resampling=resampling, **opts)
 
 
 def _write_geotiff_blocks(

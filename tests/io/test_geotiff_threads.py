@@ -58,3 +58,15 @@ def test_layer_put_into_memory_in_strips_is_the_same_file(
         got = src.read(1)
     assert (got == geotiff.FLOAT_NODATA).sum() == 8
     np.testing.assert_array_equal(got[np.isfinite(values)], values[np.isfinite(values)])
+
+
+def test_uncompressed_overview_temporary_writes_the_same_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Session 8: the COG driver's overview temporary left uncompressed (not GDAL's default
+    ZSTD): the COG is the same bytes, and the temporary is gone."""
+    ours = _copy(tmp_path / "ours.tif")
+    monkeypatch.setattr(geotiff, "COG_TEMPORARY", {})  # GDAL's default temporary
+    default = _copy(tmp_path / "default.tif")
+    assert geotiff.COG_TEMPORARY == {} and ours == default
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["default.tif", "ours.tif"]
