@@ -33,6 +33,7 @@ from hazardmap.constants import G_M_S2
 from hazardmap.kernels import fused_nb as nb
 from hazardmap.kernels.blocks import per_row_spacing
 from hazardmap.kernels.cores import usable_threads
+from hazardmap.kernels.pages import populate_all
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
@@ -455,6 +456,7 @@ def label_components(
     labels = previous.labels if previous is not None and reuse_labels else None
     if labels is None or labels.shape != s.domain.shape:
         labels = np.empty(s.domain.shape, np.int32)
+        populate_all((labels,), usable_threads())  # scipy labels on one core (session 8)
     st = structure(8 if connectivity == 8 else 4)
     n = int(ndimage.label(s.domain, structure=st, output=labels))
     comp = Components(s.domain.copy() if copy_domain else s.domain, connectivity, labels, n)

@@ -14,10 +14,11 @@ such a VM (2 cores, reporting order 9 = one huge page): first-touch of a 2 GiB a
 and leaves it alone elsewhere, or where the user set ``NUMPY_MADVISE_HUGEPAGE`` (numpy's own
 switch: the user's choice wins).
 
-:func:`populate` and :class:`Prefault` (session 8) fault an array's pages in without
+:func:`populate` (session 8) faults an array's pages in without
 writing it (Linux's ``MADV_POPULATE_WRITE``), ~1.1 µs a 4 KiB page here against ~1.6 µs for
-first-touch faults. ``map_hazard`` faults the later scenarios' layers in on the core that
-is idle while scipy labels the first scenario's collapse domain on the other.
+first-touch faults, and :func:`populate_all` does it on every core side by side:
+``map_hazard`` faults its fresh layers in (terrain, each scenario's, the labels) before the
+kernels write them.
 """
 
 from __future__ import annotations
@@ -26,8 +27,8 @@ import ctypes
 import functools
 import os
 import sys
-import threading
 from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, ParamSpec, TypeVar
@@ -144,21 +145,20 @@ def populate(array: np.ndarray[Any, Any]) -> bool:
     return end <= start or madvise(start, end - start, MADV_POPULATE_WRITE) == 0
 
 
-class Prefault:
-    """Fault in arrays' pages in a background thread (while the caller runs on one core).
-
-    The arrays must stay alive until :meth:`join`; their values are never changed."""
-
-    def __init__(self, arrays: Iterable[np.ndarray[Any, Any]]) -> None:
-        self.arrays = list(arrays)
-        self.thread = threading.Thread(target=self._run, name="prefault", daemon=True)
-        self.thread.start()
-
-    def _run(self) -> None:
-        for array in self.arrays:
-            if not populate(array):
-                return
-
-    def join(self) -> None:
-        self.thread.join()
-        self.arrays.clear()
+def populate_all(arrays: Iterable[np.ndarray[Any, Any]], threads: int = 2) -> None:
+    """:func:`populate` fresh arrays before they are written, each cut into ``threads``
+    contiguous parts faulted in side by side (2 threads: ~0.17 s a GiB here, where the
+    first writes of a compiled kernel fault it in at ~0.4 s a GiB a thread)."""
+    parts = []
+    for array in arrays:
+        flat = array.reshape(-1) if array.flags.c_contiguous else None
+        if flat is None or flat.size == 0:
+            continue
+        step = -(-flat.size // threads)
+        parts += [flat[i : i + step] for i in range(0, flat.size, step)]
+    if threads <= 1 or len(parts) <= 1:
+        for part in parts:
+            populate(part)
+        return
+    with ThreadPoolExecutor(threads) as pool:
+        list(pool.map(populate, parts))

@@ -28,8 +28,9 @@ from hazardmap.fields.runout import RunoutParams, runout_dataset  # issue 16
 from hazardmap.io.dem import check_dem_values
 from hazardmap.io.depth import check_depth_values, depth_array
 from hazardmap.kernels import fused as kfused
+from hazardmap.kernels.cores import usable_threads
 from hazardmap.kernels.extent import ExtentSpec
-from hazardmap.kernels.pages import Prefault, on_small_pages
+from hazardmap.kernels.pages import on_small_pages, populate_all
 from hazardmap.mapping.coords import _georeference, _global_attrs, _stack_scenarios
 from hazardmap.mapping.inputs import DepthInput, ScenarioInput
 from hazardmap.workflow import WindSpec
@@ -45,6 +46,7 @@ def terrain_dataset(dem: xr.DataArray, sizes: CellSizes) -> xr.Dataset:
         slope, aspect = ft.slope_aspect(dem, sizes)
     else:
         s, a = (np.empty(dem.shape, np.float32) for _ in range(2))
+        populate_all((s, a), usable_threads())  # issue 13, session 8: cheaper than faults
         kfused.terrain_into(np.asarray(elevation.values), sizes.dx_m, sizes.dy_m, s, a)
         slope, aspect = (dem.copy(data=v).rename(n) for n, v in (("slope", s), ("aspect", a)))
         slope.attrs, aspect.attrs = cf_attrs("slope"), cf_attrs("aspect")
@@ -105,8 +107,6 @@ class _Run:
     #: until :func:`kfused.classes_into` overwrites them cell by cell (2 B/cell fewer pages)
     single: bool = False
     stacks: dict[str, npt.NDArray[Any]] = field(default_factory=dict)
-    #: issue 13, session 8: the later scenarios' stacks faulted in while W is labelled
-    prefault: list[Prefault] = field(default_factory=list)
 
 
 def _extent_layers(
@@ -162,6 +162,8 @@ def _outputs(run: _Run, k: int, shape: tuple[int, int]) -> tuple[kfused.Scenario
         domain, flat = hazard.view(np.bool_), remote.view(np.bool_)
     else:
         domain, flat = (run.spare.pop() if run.spare else np.empty(shape, bool) for _ in range(2))
+    # issue 13, session 8: faulted in side by side first (spare grids: resident, a quick no-op)
+    populate_all((a, b, c, d, e, remote, hazard, domain, flat), usable_threads())
     return kfused.ScenarioArrays(a, b, c, d, e, domain, flat), remote, hazard
 
 
@@ -196,9 +198,6 @@ def _fused_layers(
     s_deg = np.asarray(run.terrain["slope"].values)
     out, remote, hazard = _outputs(run, k, s_deg.shape)
     kfused.scenario_into(s_deg, depth, params, out)
-    if k == 0 and run.stacks:  # scipy labels W on one core: fault the next ones in meanwhile
-        later = range(1, len(next(iter(run.stacks.values()))))
-        run.prefault.append(Prefault(run.stacks[n][i] for i in later for n in STANDARD_LAYERS))
     comp, hit = _components(run, out)
     kfused.classes_into(out, (comp.labels, hit), remote, hazard)
     if not run.single:
@@ -264,20 +263,6 @@ def _as_input(value: DepthInput | ScenarioInput) -> ScenarioInput:
     return value if isinstance(value, ScenarioInput) else ScenarioInput(depth=value)
 
 
-def _every_scenario(inputs: Mapping[str, ScenarioInput], run: _Run) -> list[xr.Dataset]:
-    """Each scenario's layers, in order; the prefaulting thread joined before returning."""
-    try:
-        return [
-            _scenario_layers(name, inp, run, k)
-            for k, (name, inp) in enumerate(
-                tqdm(inputs.items(), desc="scenarios", unit="scenario", disable=None, leave=False)
-            )
-        ]
-    finally:
-        for p in run.prefault:
-            p.join()
-
-
 @on_small_pages  # issue 13, session 7: no huge pages where they cost host faults
 def map_hazard(
     dem: xr.DataArray,
@@ -326,7 +311,12 @@ def map_hazard(
     run = _make_run(
         dem, inputs, density_kg_m3, tau_star_pa, connectivity, layers, forest, roughness, runout
     )
-    per_scenario = _every_scenario(inputs, run)
+    per_scenario = [
+        _scenario_layers(name, inp, run, k)
+        for k, (name, inp) in enumerate(
+            tqdm(inputs.items(), desc="scenarios", unit="scenario", disable=None, leave=False)
+        )
+    ]
     scen = _stack_scenarios(per_scenario, inputs, density_kg_m3, tau_star_pa, run.stacks)
     terrain = run.terrain if forest is None else run.terrain.assign(forest_cover=forest.layer())
     ds = xr.merge(

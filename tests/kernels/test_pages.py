@@ -155,16 +155,17 @@ def test_populate_faults_pages_in_without_writing() -> None:
 
 
 @needs_populate
-def test_prefault_keeps_what_other_threads_write() -> None:
-    """While the background thread faults pages in, the caller's writes all land."""
-    arrays = [np.empty(16 << 20, np.float32) for _ in range(4)]
-    prefault = pages.Prefault(arrays)
+def test_populate_all_faults_every_part_in_and_keeps_values() -> None:
+    """populate_all on 2 threads: every array resident, values written before unchanged;
+    arrays that cannot be faulted in (strided) are left alone."""
+    before = _resident_bytes()
+    arrays = [np.empty(8 << 20, np.float32) for _ in range(3)]
     for i, a in enumerate(arrays):
-        a[:] = i + 0.5  # races with the populating thread
-    prefault.join()
-    assert not prefault.thread.is_alive() and prefault.arrays == []
+        a[:1024] = i + 0.5
+    pages.populate_all([*arrays, np.empty((64, 4096), np.uint8)[:, ::2]], threads=2)
+    assert _resident_bytes() - before >= 3 * (32 << 20) - 6 * pages.PAGE_BYTES
     for i, a in enumerate(arrays):
-        assert (a == i + 0.5).all()
+        assert (a[:1024] == i + 0.5).all()
 
 
 def test_populate_refuses_what_it_cannot_fault_in() -> None:
@@ -173,33 +174,29 @@ def test_populate_refuses_what_it_cannot_fault_in() -> None:
     assert not pages.populate(np.empty(16, np.uint8))
 
 
-def test_the_later_scenarios_are_prefaulted_while_w_is_labelled(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
-    """map_hazard with several fused scenarios: scenario 0's labelling starts a Prefault of
-    the later scenarios' stacks (each layer of each), joined before map_hazard returns;
-    a single scenario starts none. The layers equal those of one call per scenario."""
+def test_map_hazard_faults_its_fresh_layers_in_first(monkeypatch: pytest.MonkeyPatch) -> None:
+    """map_hazard (fused, in memory) hands every fresh layer to populate before the kernels
+    write it: terrain (slope, aspect), each scenario's seven layers and W/F grids, the
+    labels. The layers equal those of one call per scenario."""
     import hazardmap.mapping.core as core
     from hazardmap.synthetic import synthetic_dem
 
-    started: list[pages.Prefault] = []
+    seen: list[int] = []
+    real = pages.populate
 
-    class Spy(pages.Prefault):
-        def __init__(self, arrays: Any) -> None:
-            super().__init__(arrays)
-            self.shapes = [a.shape for a in self.arrays]
-            started.append(self)
+    def spy(array: Any) -> bool:
+        seen.append(array.nbytes)
+        return real(array)
 
-    monkeypatch.setattr(core, "Prefault", Spy)
+    monkeypatch.setattr(pages, "populate", spy)
     dem = synthetic_dem("bowl", (96, 80))
     depths = {"a": 0.3, "b": 0.6, "c": 0.9}
     ds = core.map_hazard(dem, depths)
-    assert len(started) == 1 and not started[0].thread.is_alive()
+    cells = 96 * 80
+    # terrain 8 B, per scenario 4 float32 + 3 uint8 layers + W and F (1 B each), labels 4 B
+    assert sum(seen) == cells * (8 + 3 * (16 + 3 + 2) + 4)
     layers = ("snow_depth", "slab_thickness", "shear_stress", "stress_ratio")
     layers += ("triggerable", "remote_trigger", "hazard_class")
-    assert started[0].shapes == [(96, 80)] * (2 * len(layers))
-    core.map_hazard(dem, {"a": 0.3})
-    assert len(started) == 1
     for name, depth in depths.items():
         one = core.map_hazard(dem, {name: depth})
         for layer in layers:
