@@ -11,6 +11,7 @@ float64 — numerically as stable as a two-pass computation, with block-sized te
 from __future__ import annotations
 
 import math
+import threading
 from typing import Any
 
 import numpy as np
@@ -18,6 +19,18 @@ import numpy.typing as npt
 
 #: Rows per strip when a whole in-memory layer is summarised.
 STRIP_ROWS = 512
+
+_scratch = threading.local()
+
+
+def _deviations(n: int) -> npt.NDArray[np.float64]:
+    """This thread's float64 work array of ``n`` values (issue 13, session 8: a fresh 32 MB
+    array per 512-row strip of an 8192-column layer was 0.7 s of page faults in the full
+    job; reused, the same subtraction and pairwise sum give the same bits)."""
+    buf: npt.NDArray[np.float64] | None = getattr(_scratch, "dev", None)
+    if buf is None or buf.size < n:
+        buf = _scratch.dev = np.empty(n, np.float64)
+    return buf[:n]
 
 
 class BandStats:
@@ -44,7 +57,7 @@ class BandStats:
         if n == 0:
             return
         mean = float(values.mean(dtype=np.float64))
-        dev = np.subtract(values, mean, dtype=np.float64)
+        dev = np.subtract(values, mean, out=_deviations(n), dtype=np.float64)
         # Σ dev² as numpy's pairwise sum, not np.dot: OpenBLAS splits a dot over its threads
         # (the last digits then depend on the core count) and its idle threads spin on a
         # core after each call, through the rest of the write (session 5)

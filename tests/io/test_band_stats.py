@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
+from hazardmap.io import band_stats
 from hazardmap.io.band_stats import BandStats, band_statistics
 
 
@@ -51,3 +54,34 @@ def test_blocks_in_any_order__same_tags_nodata_excluded() -> None:
 def test_no_valid_cell__no_tags() -> None:
     assert band_statistics(np.full((4, 4), np.nan, np.float32)) == {}
     assert BandStats().tags() == {}
+
+
+def test_reused_work_array__the_same_bits_as_a_fresh_one() -> None:
+    """Session 8: the deviations go into this thread's reused float64 array; every tag is
+    the same string as with a fresh array per strip (the subtraction and pairwise sum of
+    before), for strips larger and smaller than the last one."""
+
+    def fresh(values: np.ndarray) -> dict[str, str]:
+        count, mean, m2 = 0, 0.0, 0.0
+        for r in range(0, values.shape[0], band_stats.STRIP_ROWS):
+            part = values[r : r + band_stats.STRIP_ROWS]
+            v = part[np.isfinite(part)]
+            n, m = v.size, float(v.mean(dtype=np.float64))
+            dev = np.subtract(v, m, dtype=np.float64)
+            s2 = float(np.square(dev, out=dev).sum())
+            delta, total = m - mean, count + n
+            mean += delta * n / total
+            m2 += s2 + delta * delta * count * n / total
+            count = total
+        return {
+            "STATISTICS_MEAN": repr(mean),
+            "STATISTICS_STDDEV": repr(math.sqrt(m2 / count)),
+        }
+
+    rng = np.random.default_rng(8)
+    for shape in ((1100, 900), (40, 3000), (700, 50)):
+        values = (rng.normal(size=shape) * 900.0 + 1800.0).astype(np.float32)
+        values.reshape(-1)[::89] = np.nan
+        tags = band_stats.band_statistics(values)
+        want = fresh(values)
+        assert {k: tags[k] for k in want} == want
