@@ -41,8 +41,10 @@ from hazardmap.io.styles import is_categorical, write_qml
 STRIP_ALIGN = 512
 
 #: GDAL block cache (bytes) while the temporary GeoTIFFs are written and copied: dirty
-#: blocks are flushed early instead of filling GDAL's default (5 % of RAM) cache.
-GDAL_CACHE_BYTES = 128 * 2**20
+#: blocks are flushed early instead of filling GDAL's default (5 % of RAM) cache. 64 MiB,
+#: not 128 (session 8): the full 8192² job's peak RSS 24.3-24.7 -> 22.7-23.4 B/cell, wall
+#: times within the noise (3 alternating pairs, 128/64 MiB: 19.1/21.4, 20.0/19.9, 18.1/18.9 s).
+GDAL_CACHE_BYTES = 64 * 2**20
 
 
 class NetcdfRows:
