@@ -456,7 +456,7 @@ def label_components(
     labels = previous.labels if previous is not None and reuse_labels else None
     if labels is None or labels.shape != s.domain.shape:
         labels = np.empty(s.domain.shape, np.int32)
-        populate_all((labels,), usable_threads())  # scipy labels on one core (session 8)
+        populate_all((labels,))  # scipy labels on one core (session 8)
     st = structure(8 if connectivity == 8 else 4)
     n = int(ndimage.label(s.domain, structure=st, output=labels))
     comp = Components(s.domain.copy() if copy_domain else s.domain, connectivity, labels, n)

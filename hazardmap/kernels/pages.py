@@ -35,6 +35,8 @@ from typing import Any, ParamSpec, TypeVar
 
 import numpy as np
 
+from hazardmap.kernels.cores import usable_threads
+
 #: Bit of ``VIRTIO_BALLOON_F_REPORTING`` in a virtio device's feature string.
 BALLOON_REPORTING_BIT = 5
 VIRTIO_ID_BALLOON = 0x0005
@@ -145,10 +147,12 @@ def populate(array: np.ndarray[Any, Any]) -> bool:
     return end <= start or madvise(start, end - start, MADV_POPULATE_WRITE) == 0
 
 
-def populate_all(arrays: Iterable[np.ndarray[Any, Any]], threads: int = 2) -> None:
+def populate_all(arrays: Iterable[np.ndarray[Any, Any]], threads: int | None = None) -> None:
     """:func:`populate` fresh arrays before they are written, each cut into ``threads``
-    contiguous parts faulted in side by side (2 threads: ~0.17 s a GiB here, where the
-    first writes of a compiled kernel fault it in at ~0.4 s a GiB a thread)."""
+    (default: the usable cores) contiguous parts faulted in side by side (2 threads:
+    ~0.17 s a GiB here, where the first writes of a compiled kernel fault it in at ~0.4 s a
+    GiB a thread)."""
+    threads = threads or usable_threads()
     parts = []
     for array in arrays:
         flat = array.reshape(-1) if array.flags.c_contiguous else None

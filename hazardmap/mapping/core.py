@@ -28,7 +28,6 @@ from hazardmap.fields.runout import RunoutParams, runout_dataset  # issue 16
 from hazardmap.io.dem import check_dem_values
 from hazardmap.io.depth import check_depth_values, depth_array
 from hazardmap.kernels import fused as kfused
-from hazardmap.kernels.cores import usable_threads
 from hazardmap.kernels.extent import ExtentSpec
 from hazardmap.kernels.pages import on_small_pages, populate_all
 from hazardmap.mapping.coords import _georeference, _global_attrs, _stack_scenarios
@@ -46,7 +45,7 @@ def terrain_dataset(dem: xr.DataArray, sizes: CellSizes) -> xr.Dataset:
         slope, aspect = ft.slope_aspect(dem, sizes)
     else:
         s, a = (np.empty(dem.shape, np.float32) for _ in range(2))
-        populate_all((s, a), usable_threads())  # issue 13, session 8: cheaper than faults
+        populate_all((s, a))  # issue 13, session 8: cheaper than faults
         kfused.terrain_into(np.asarray(elevation.values), sizes.dx_m, sizes.dy_m, s, a)
         slope, aspect = (dem.copy(data=v).rename(n) for n, v in (("slope", s), ("aspect", a)))
         slope.attrs, aspect.attrs = cf_attrs("slope"), cf_attrs("aspect")
@@ -163,7 +162,7 @@ def _outputs(run: _Run, k: int, shape: tuple[int, int]) -> tuple[kfused.Scenario
     else:
         domain, flat = (run.spare.pop() if run.spare else np.empty(shape, bool) for _ in range(2))
     # issue 13, session 8: faulted in side by side first (spare grids: resident, a quick no-op)
-    populate_all((a, b, c, d, e, remote, hazard, domain, flat), usable_threads())
+    populate_all((a, b, c, d, e, remote, hazard, domain, flat))
     return kfused.ScenarioArrays(a, b, c, d, e, domain, flat), remote, hazard
 
 

@@ -4,10 +4,13 @@ file is the same bytes."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 import rasterio
+import rasterio.env
+import rasterio.shutil
 from rasterio.io import MemoryFile
 from rasterio.transform import from_origin
 
@@ -65,8 +68,18 @@ def test_uncompressed_overview_temporary_writes_the_same_file(
 ) -> None:
     """Session 8: the COG driver's overview temporary left uncompressed (not GDAL's default
     ZSTD): the COG is the same bytes, and the temporary is gone."""
+    seen: list[str | None] = []
+    real_copy = rasterio.shutil.copy
+
+    def spy(*args: Any, **kwargs: Any) -> Any:
+        seen.append(rasterio.env.getenv().get("COG_TMP_COMPRESSION"))
+        return real_copy(*args, **kwargs)
+
+    monkeypatch.setattr(rasterio.shutil, "copy", spy)
     ours = _copy(tmp_path / "ours.tif")
     monkeypatch.setattr(geotiff, "COG_TEMPORARY", {})  # GDAL's default temporary
     default = _copy(tmp_path / "default.tif")
-    assert geotiff.COG_TEMPORARY == {} and ours == default
+    assert seen == ["NONE", None] and ours == default
     assert sorted(p.name for p in tmp_path.iterdir()) == ["default.tif", "ours.tif"]
+    with rasterio.open(tmp_path / "ours.tif") as src:
+        assert src.tags(ns="IMAGE_STRUCTURE")["LAYOUT"] == "COG" and src.overviews(1) == [2]
