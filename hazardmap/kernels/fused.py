@@ -374,6 +374,10 @@ def classes_into(
     ny, nx = s.triggerable.shape
 
     labels, hit = connected if isinstance(connected, tuple) else (connected, _MASK_HIT)
+    if isinstance(connected, tuple) and hit.size > 1 and (hit[1:].all() or not hit[1:].any()):
+        # every component of W holds a T cell, or none does: R = F (F ⊆ W) or no cell, and
+        # the 1 B/cell W mask is looked up, not the 4 B/cell labels (issue 13, session 9)
+        labels, hit = s.domain, np.array([False, bool(hit[1])])
 
     def strip(r0: int, r1: int) -> None:
         rows = slice(r0, r1)
@@ -395,22 +399,33 @@ class Components:
     connectivity: int  #: 4 or 8
     labels: npt.NDArray[np.int32]  #: 1..n in W, 0 outside
     n: int  #: number of components
+    #: W is every cell with a slope (:func:`domain_is_sloped`): another such scenario on the
+    #: same slope grid has this W without comparing the grids
+    sloped: bool = False
 
     def hits(self, s: ScenarioArrays, threads: int | None = None) -> Bool:
         """Per label: does the component hold a triggerable cell of ``s``? (label 0: False).
 
-        Each thread marks its own array (no shared writes); they are OR-ed at the end."""
-        per_thread: dict[int, Bool] = {}
+        Each thread marks its own array (no shared writes); they are OR-ed at the end. Once
+        one thread has marked every component the other strips are skipped (a uniform
+        depth's W is usually one or a few components, all holding T cells)."""
+        per_thread: dict[int, tuple[Bool, list[int]]] = {}
+        done: list[bool] = []
 
         def strip(r0: int, r1: int) -> None:
-            hit = per_thread.get(threading.get_ident())
-            if hit is None:
-                hit = per_thread[threading.get_ident()] = np.zeros(self.n + 1, dtype=bool)
-            nb.mark_hits(self.labels[r0:r1], s.triggerable[r0:r1], hit)
+            if done:
+                return
+            mine = per_thread.get(threading.get_ident())
+            if mine is None:
+                mine = per_thread[threading.get_ident()] = (np.zeros(self.n + 1, bool), [0])
+            hit, marked = mine
+            marked[0] = nb.mark_hits(self.labels[r0:r1], s.triggerable[r0:r1], hit, marked[0])
+            if marked[0] >= self.n:
+                done.append(True)
 
         ny, nx = self.labels.shape
         run_strips(strip, ny, nx, threads)
-        marks = list(per_thread.values()) or [np.zeros(self.n + 1, dtype=bool)]
+        marks = [hit for hit, _ in per_thread.values()] or [np.zeros(self.n + 1, dtype=bool)]
         hit = np.logical_or.reduce(marks) if len(marks) > 1 else marks[0]
         hit[0] = False
         return hit
@@ -430,6 +445,15 @@ def same_cells(a: Bool, b: Bool, threads: int | None = None) -> bool:
     return not differ
 
 
+def domain_is_sloped(depth_m: Param, params: ScenarioParams) -> bool:
+    """Whether :func:`scenario_into` gives W = every cell with a (finite) slope: a uniform
+    finite depth of at least the minimum with a uniform τ* (W = valid ∧ h_∥ ≥ minimum)."""
+    if np.ndim(depth_m) or np.ndim(params.tau_star_pa):
+        return False
+    d = np.float32(depth_m)
+    return bool(np.isfinite(d)) and float(d) >= nb.compare_value(params.min_depth_m)
+
+
 def label_components(
     s: ScenarioArrays,
     connectivity: int = 8,
@@ -437,6 +461,7 @@ def label_components(
     *,
     copy_domain: bool = True,
     reuse_labels: bool = False,
+    sloped: bool = False,
 ) -> tuple[Components, Bool]:
     """Components of W (``scipy.ndimage.label``) and which of them hold a T cell.
 
@@ -445,19 +470,23 @@ def label_components(
     ``previous`` (another scenario's) is reused when its W is this W (uniform depths above
     the minimum all give W = the valid cells; labelling is most of a scenario's cost).
     ``copy_domain=False``: they keep ``s.domain``, not a copy (1 B/cell);
-    ``reuse_labels=True``: a ``previous`` not reused gives its label grid (no fresh pages)."""
+    ``reuse_labels=True``: a ``previous`` not reused gives its label grid (no fresh pages);
+    ``sloped``: W is every cell with a slope (:func:`domain_is_sloped`), as ``previous``'s
+    W if it was too (same slope grid: the caller's promise): reused without comparing."""
     from scipy import ndimage  # lazy: scipy costs ~0.2 s to import
 
     from hazardmap.kernels.connectivity import structure
 
     same = previous is not None and previous.connectivity == connectivity
-    if previous is not None and same and same_cells(previous.domain, s.domain):
-        return previous, previous.hits(s)
+    if previous is not None and same and previous.domain.shape == s.domain.shape:
+        if (sloped and previous.sloped) or same_cells(previous.domain, s.domain):
+            return previous, previous.hits(s)
     labels = previous.labels if previous is not None and reuse_labels else None
     if labels is None or labels.shape != s.domain.shape:
         labels = np.empty(s.domain.shape, np.int32)
         populate_all((labels,))  # scipy labels on one core (session 8)
     st = structure(8 if connectivity == 8 else 4)
     n = int(ndimage.label(s.domain, structure=st, output=labels))
-    comp = Components(s.domain.copy() if copy_domain else s.domain, connectivity, labels, n)
+    domain = s.domain.copy() if copy_domain else s.domain
+    comp = Components(domain, connectivity, labels, n, sloped)
     return comp, comp.hits(s)

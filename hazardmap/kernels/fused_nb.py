@@ -232,13 +232,23 @@ def class_cells(
 
 
 @njit(nogil=True, cache=True)
-def mark_hits(labels: Any, flag: npt.NDArray[np.uint8], hit: npt.NDArray[np.bool_]) -> None:
-    """hit[label] = True for every cell whose T flag is 1."""
+def mark_hits(
+    labels: Any, flag: npt.NDArray[np.uint8], hit: npt.NDArray[np.bool_], marked: int
+) -> int:
+    """hit[label] = True for every cell whose T flag is 1; returns ``marked`` (labels 1..n
+    already True in ``hit``) plus the labels it marks, and stops once all n are marked."""
+    n = hit.shape[0] - 1
     h, nx = flag.shape
     for i in range(h):
+        if marked >= n:
+            return marked
         for j in range(nx):
             if flag[i, j] == _U1:
-                hit[labels[i, j]] = True
+                lab = labels[i, j]
+                if lab > 0 and not hit[lab]:
+                    hit[lab] = True
+                    marked += 1
+    return marked
 
 
 @njit(nogil=True, cache=True)

@@ -166,11 +166,14 @@ def _outputs(run: _Run, k: int, shape: tuple[int, int]) -> tuple[kfused.Scenario
     return kfused.ScenarioArrays(a, b, c, d, e, domain, flat), remote, hazard
 
 
-def _components(run: _Run, out: kfused.ScenarioArrays) -> tuple[kfused.Components, Any]:
-    """W's components (the previous scenario's if its W is this W); unused W grids to spare."""
+def _components(
+    run: _Run, out: kfused.ScenarioArrays, sloped: bool
+) -> tuple[kfused.Components, Any]:
+    """W's components (the previous scenario's if its W is this W); unused W grids to spare.
+    ``sloped``: W is every cell with a slope (``kfused.domain_is_sloped``)."""
     previous = next(iter(run.components), None)
     comp, hit = kfused.label_components(
-        out, run.params.connectivity, previous, copy_domain=False, reuse_labels=True
+        out, run.params.connectivity, previous, copy_domain=False, reuse_labels=True, sloped=sloped
     )
     if run.single:  # W is overwritten by the classes: nothing to keep
         return comp, hit
@@ -197,7 +200,7 @@ def _fused_layers(
     s_deg = np.asarray(run.terrain["slope"].values)
     out, remote, hazard = _outputs(run, k, s_deg.shape)
     kfused.scenario_into(s_deg, depth, params, out)
-    comp, hit = _components(run, out)
+    comp, hit = _components(run, out, kfused.domain_is_sloped(depth, params))
     kfused.classes_into(out, (comp.labels, hit), remote, hazard)
     if not run.single:
         run.spare.append(out.flat)

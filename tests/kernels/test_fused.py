@@ -279,6 +279,73 @@ def test_hits_and_same_cells__in_threads_as_in_one() -> None:
     assert not fused.same_cells(out.domain, other[:-1])
 
 
+@pytest.mark.parametrize("tau_star", [1.0, 1e9])
+def test_classes__all_or_no_component_hit_as_by_labels(tau_star: float) -> None:
+    """Every component of W holds a T cell (τ* 1 Pa), or none does (τ* 1e9 Pa):
+    classes_into looks up the W mask instead of the labels, with the same flags and classes
+    as the reference connectivity kernel."""
+    z = _dem(60, 40, 16) * np.float32(6.0)
+    z[:, 20] = np.nan  # two halves at least
+    slope, _ = _terrain(z, 5.0, 5.0)
+    out = _scenario(slope, 0.6, fused.ScenarioParams(300.0, tau_star))
+    comp, hit = fused.label_components(out, 8)
+    assert comp.n >= 2 and (hit[1:].all() if tau_star < 1e6 else not hit[1:].any())
+    ref = kconn.components_with_trigger(out.domain, out.triggerable == 1, 8)
+    by_mask = np.empty((2, *z.shape), np.uint8)
+    by_labels = np.empty((2, *z.shape), np.uint8)
+    fused.classes_into(out, ref, by_mask[0], by_mask[1])
+    fused.classes_into(out, (comp.labels, hit), by_labels[0], by_labels[1])
+    _same(by_labels, by_mask)
+
+
+def test_hits__stop_once_every_component_is_marked() -> None:
+    """mark_hits returns at once when every label is already marked; Components.hits gives
+    the reference answer with the early stop on many strips and two threads."""
+    labels = np.ones((4, 5), np.int32)
+    flags = np.ones((4, 5), np.uint8)
+    hit = np.zeros(2, bool)
+    assert fused.nb.mark_hits(labels, flags, hit, 1) == 1 and not hit.any()
+    assert fused.nb.mark_hits(labels, flags, hit, 0) == 1 and hit[1]
+    z = _dem(80, 40, 17) * np.float32(6.0)
+    slope, _ = _terrain(z, 5.0, 5.0)
+    out = _scenario(slope, 0.6, fused.ScenarioParams(300.0, 480.0))
+    comp, hit = fused.label_components(out, 8)
+    ref = kconn.components_with_trigger(out.domain, out.triggerable == 1, 8)
+    _same(hit[comp.labels], ref)
+    _same(comp.hits(out, threads=2), hit)
+
+
+def test_label_components__sloped_domains_reused_without_comparing(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Two uniform depths above the minimum over one slope grid: W = the cells with a slope
+    in both (domain_is_sloped), so the second reuses the first's components unseen."""
+    z = _dem(40, 36, 18) * np.float32(6.0)
+    slope, _ = _terrain(z, 5.0, 5.0)
+    params = fused.ScenarioParams(300.0, 480.0)
+    assert fused.domain_is_sloped(0.45, params) and fused.domain_is_sloped(0.05, params)
+    assert not fused.domain_is_sloped(0.04, params)
+    assert not fused.domain_is_sloped(float("nan"), params)
+    assert not fused.domain_is_sloped(_depth(z.shape, "field"), params)
+    assert not fused.domain_is_sloped(0.45, fused.ScenarioParams(300.0, np.full(z.shape, 480.0)))
+    first = _scenario(slope, 0.45, params)
+    _same(first.domain, np.isfinite(slope))
+    comp, _ = fused.label_components(first, 8, sloped=True)
+    second = _scenario(slope, 0.8, params)
+    _same(second.domain, first.domain)
+
+    def never(*args: object, **kwargs: object) -> bool:
+        raise AssertionError("the grids were compared")
+
+    monkeypatch.setattr(fused, "same_cells", never)
+    again, hit = fused.label_components(second, 8, previous=comp, sloped=True)
+    assert again is comp
+    ref = kconn.components_with_trigger(second.domain, second.triggerable == 1, 8)
+    _same(hit[comp.labels], ref)
+    with pytest.raises(AssertionError, match="compared"):
+        fused.label_components(second, 8, previous=comp)  # not known: compared
+
+
 @pytest.mark.parametrize("n_scenarios", [1, 3])
 def test_map_hazard__fused_path_gives_the_fields_numbers(
     monkeypatch: pytest.MonkeyPatch, n_scenarios: int
