@@ -43,6 +43,7 @@ from hazardmap.io import geotiff
 from hazardmap.io import netcdf as nc_writer
 from hazardmap.io.jsonfile import write_json
 from hazardmap.io.strips import GeotiffRows, NetcdfRows
+from hazardmap.kernels import components as kcomp
 from hazardmap.kernels import fused as kfused
 from hazardmap.kernels.fused_shade import hillshade_into
 from hazardmap.mapping import ScenarioInput, map_hazard
@@ -401,12 +402,12 @@ def _second_pass(
     s: _Scenario,
     w: _Writers,
     connectivity: int,
-    previous: kfused.Components | None,
+    previous: kcomp.Components | None,
     last: bool,
-) -> kfused.Components:
+) -> kcomp.Components:
     """One scenario's components of W, then its remote-trigger flags and classes by strip
     (``last``: no later scenario may reuse the components, W is not copied for them)."""
-    comp, hit = kfused.label_components(
+    comp, hit = kcomp.label_components(
         _flags_view(s.flags, slice(None), []), connectivity, previous, copy_domain=not last
     )
     nx = g.z.shape[1]

@@ -10,7 +10,7 @@ stay numpy's float32 ufuncs (arctan, arctan2, sin, cos: AVX-512 loops, ~0.5 ns a
 where numba's libm calls cost ~13 ns and differ in the last bits). No full-grid
 temporaries, no ``astype`` copies; strips run in a thread pool (numpy and the compiled
 kernels release the GIL). The terrain is computed once; each scenario reruns
-:func:`scenario_into`, the labels of W (:func:`label_components`, scipy) and
+:func:`scenario_into`, the labels of W (:mod:`hazardmap.kernels.components`, scipy) and
 :func:`classes_into`. Only NaN's sign bit may differ (NaN is nodata either way). A block may
 carry a one-cell halo on any side (:class:`Halo`); a side without one is the grid's edge,
 extrapolated as ``gdaldem -compute_edges`` (``terrain.horn_gradient_padded``).
@@ -33,7 +33,6 @@ from hazardmap.constants import G_M_S2
 from hazardmap.kernels import fused_nb as nb
 from hazardmap.kernels.blocks import per_row_spacing
 from hazardmap.kernels.cores import usable_threads
-from hazardmap.kernels.pages import populate_all
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
@@ -368,7 +367,7 @@ def classes_into(
     trigger, 3 triggerable, 255 nodata (as W ⊆ valid, R ⊆ F ⊆ W ∖ T: class = W + R + 2T).
 
     ``connected``: the cells whose component of W holds a T cell (already limited to the
-    propagation distance if there is one), or ``(labels, hit)`` of :func:`label_components`
+    propagation distance if there is one), or ``(labels, hit)`` of ``components.label_components``
     (looked up strip by strip: no full-grid mask).
     """
     ny, nx = s.triggerable.shape
@@ -389,104 +388,3 @@ def classes_into(
         )
 
     run_strips(strip, ny, nx, threads)
-
-
-@dataclass(frozen=True)
-class Components:
-    """Connected components of a collapse domain W; a scenario with the same W reuses them."""
-
-    domain: Bool  #: a copy of W
-    connectivity: int  #: 4 or 8
-    labels: npt.NDArray[np.int32]  #: 1..n in W, 0 outside
-    n: int  #: number of components
-    #: W is every cell with a slope (:func:`domain_is_sloped`): another such scenario on the
-    #: same slope grid has this W without comparing the grids
-    sloped: bool = False
-
-    def hits(self, s: ScenarioArrays, threads: int | None = None) -> Bool:
-        """Per label: does the component hold a triggerable cell of ``s``? (label 0: False).
-
-        Each thread marks its own array (no shared writes); they are OR-ed at the end. Once
-        one thread has marked every component the other strips are skipped (a uniform
-        depth's W is usually one or a few components, all holding T cells)."""
-        per_thread: dict[int, tuple[Bool, list[int]]] = {}
-        done: list[bool] = []
-
-        def strip(r0: int, r1: int) -> None:
-            if done:
-                return
-            mine = per_thread.get(threading.get_ident())
-            if mine is None:
-                mine = per_thread[threading.get_ident()] = (np.zeros(self.n + 1, bool), [0])
-            hit, marked = mine
-            marked[0] = nb.mark_hits(self.labels[r0:r1], s.triggerable[r0:r1], hit, marked[0])
-            if marked[0] >= self.n:
-                done.append(True)
-
-        ny, nx = self.labels.shape
-        run_strips(strip, ny, nx, threads)
-        marks = [hit for hit, _ in per_thread.values()] or [np.zeros(self.n + 1, dtype=bool)]
-        hit = np.logical_or.reduce(marks) if len(marks) > 1 else marks[0]
-        hit[0] = False
-        return hit
-
-
-def same_cells(a: Bool, b: Bool, threads: int | None = None) -> bool:
-    """``np.array_equal(a, b)`` of two grids of one shape, compared by row strips in threads."""
-    if a.shape != b.shape:
-        return False
-    differ: list[bool] = []
-
-    def strip(r0: int, r1: int) -> None:
-        if not differ and not np.array_equal(a[r0:r1], b[r0:r1]):
-            differ.append(True)
-
-    run_strips(strip, a.shape[0], a.shape[1], threads)
-    return not differ
-
-
-def domain_is_sloped(depth_m: Param, params: ScenarioParams) -> bool:
-    """Whether :func:`scenario_into` gives W = every cell with a (finite) slope: a uniform
-    finite depth of at least the minimum with a uniform τ* (W = valid ∧ h_∥ ≥ minimum)."""
-    if np.ndim(depth_m) or np.ndim(params.tau_star_pa):
-        return False
-    d = np.float32(depth_m)
-    return bool(np.isfinite(d)) and float(d) >= nb.compare_value(params.min_depth_m)
-
-
-def label_components(
-    s: ScenarioArrays,
-    connectivity: int = 8,
-    previous: Components | None = None,
-    *,
-    copy_domain: bool = True,
-    reuse_labels: bool = False,
-    sloped: bool = False,
-) -> tuple[Components, Bool]:
-    """Components of W (``scipy.ndimage.label``) and which of them hold a T cell.
-
-    As ``kernels.connectivity.components_with_trigger``, as ``(components, hit)`` for
-    :func:`classes_into` to look up strip by strip (no full-grid int64 copy of the labels).
-    ``previous`` (another scenario's) is reused when its W is this W (uniform depths above
-    the minimum all give W = the valid cells; labelling is most of a scenario's cost).
-    ``copy_domain=False``: they keep ``s.domain``, not a copy (1 B/cell);
-    ``reuse_labels=True``: a ``previous`` not reused gives its label grid (no fresh pages);
-    ``sloped``: W is every cell with a slope (:func:`domain_is_sloped`), as ``previous``'s
-    W if it was too (same slope grid: the caller's promise): reused without comparing."""
-    from scipy import ndimage  # lazy: scipy costs ~0.2 s to import
-
-    from hazardmap.kernels.connectivity import structure
-
-    same = previous is not None and previous.connectivity == connectivity
-    if previous is not None and same and previous.domain.shape == s.domain.shape:
-        if (sloped and previous.sloped) or same_cells(previous.domain, s.domain):
-            return previous, previous.hits(s)
-    labels = previous.labels if previous is not None and reuse_labels else None
-    if labels is None or labels.shape != s.domain.shape:
-        labels = np.empty(s.domain.shape, np.int32)
-        populate_all((labels,))  # scipy labels on one core (session 8)
-    st = structure(8 if connectivity == 8 else 4)
-    n = int(ndimage.label(s.domain, structure=st, output=labels))
-    domain = s.domain.copy() if copy_domain else s.domain
-    comp = Components(domain, connectivity, labels, n, sloped)
-    return comp, comp.hits(s)

@@ -27,6 +27,7 @@ from hazardmap.fields.probability import trigger_probability_field
 from hazardmap.fields.runout import RunoutParams, runout_dataset  # issue 16
 from hazardmap.io.dem import check_dem_values
 from hazardmap.io.depth import check_depth_values, depth_array
+from hazardmap.kernels import components as kcomp
 from hazardmap.kernels import fused as kfused
 from hazardmap.kernels.extent import ExtentSpec
 from hazardmap.kernels.pages import on_small_pages, populate_all
@@ -99,7 +100,7 @@ class _Run:
     roughness: fext.RoughnessParams | None = None
     with_extent: bool = False
     runout: RunoutParams | None = None  # issue 16: runout + exposure layers when set
-    components: list[kfused.Components] = field(default_factory=list)
+    components: list[kcomp.Components] = field(default_factory=list)
     #: issue 13: W and F grids of finished scenarios, for the next one (no fresh pages)
     spare: list[npt.NDArray[np.bool_]] = field(default_factory=list)
     #: issue 13: the call's only scenario: its W and F live in its class and remote grids
@@ -168,11 +169,11 @@ def _outputs(run: _Run, k: int, shape: tuple[int, int]) -> tuple[kfused.Scenario
 
 def _components(
     run: _Run, out: kfused.ScenarioArrays, sloped: bool
-) -> tuple[kfused.Components, Any]:
+) -> tuple[kcomp.Components, Any]:
     """W's components (the previous scenario's if its W is this W); unused W grids to spare.
-    ``sloped``: W is every cell with a slope (``kfused.domain_is_sloped``)."""
+    ``sloped``: W is every cell with a slope (``kcomp.domain_is_sloped``)."""
     previous = next(iter(run.components), None)
-    comp, hit = kfused.label_components(
+    comp, hit = kcomp.label_components(
         out, run.params.connectivity, previous, copy_domain=False, reuse_labels=True, sloped=sloped
     )
     if run.single:  # W is overwritten by the classes: nothing to keep
@@ -200,7 +201,7 @@ def _fused_layers(
     s_deg = np.asarray(run.terrain["slope"].values)
     out, remote, hazard = _outputs(run, k, s_deg.shape)
     kfused.scenario_into(s_deg, depth, params, out)
-    comp, hit = _components(run, out, kfused.domain_is_sloped(depth, params))
+    comp, hit = _components(run, out, kcomp.domain_is_sloped(depth, params))
     kfused.classes_into(out, (comp.labels, hit), remote, hazard)
     if not run.single:
         run.spare.append(out.flat)

@@ -9,8 +9,8 @@ import xarray as xr
 
 from hazardmap.fields.grid import CellSizes
 from hazardmap.fields.hazard import ConnectivityParams, scenario_arrays
+from hazardmap.kernels import components, fused
 from hazardmap.kernels import connectivity as kconn
-from hazardmap.kernels import fused
 from hazardmap.kernels import terrain as kt
 from tests.kernels.terrain_cases import hills
 
@@ -225,7 +225,7 @@ def test_label_components__as_components_with_trigger() -> None:
     z = _dem(50, 44, 13) * np.float32(6.0)
     slope, _ = _terrain(z, 5.0, 5.0)
     out = _scenario(slope, _depth(z.shape, "field"), fused.ScenarioParams(300.0, 480.0))
-    comp, hit = fused.label_components(out, 8)
+    comp, hit = components.label_components(out, 8)
     ref = kconn.components_with_trigger(out.domain, out.triggerable == 1, 8)
     _same(hit[comp.labels], ref)
     by_mask = np.empty((2, *z.shape), np.uint8)
@@ -240,20 +240,20 @@ def test_label_components__reused_only_for_the_same_domain() -> None:
     z = _dem(40, 36, 14) * np.float32(6.0)
     slope, _ = _terrain(z, 5.0, 5.0)
     first = _scenario(slope, 0.45, fused.ScenarioParams(300.0, 480.0))
-    comp, _ = fused.label_components(first, 8)
+    comp, _ = components.label_components(first, 8)
     second = _scenario(slope, 0.8, fused.ScenarioParams(300.0, 480.0))
-    again, hit = fused.label_components(second, 8, previous=comp)
+    again, hit = components.label_components(second, 8, previous=comp)
     assert again is comp
     _same(
         hit[comp.labels], kconn.components_with_trigger(second.domain, second.triggerable == 1, 8)
     )
     patchy = _scenario(slope, _depth(z.shape, "field"), fused.ScenarioParams(300.0, 480.0))
-    fresh, hit = fused.label_components(patchy, 8, previous=comp)
+    fresh, hit = components.label_components(patchy, 8, previous=comp)
     assert fresh is not comp
     _same(
         hit[fresh.labels], kconn.components_with_trigger(patchy.domain, patchy.triggerable == 1, 8)
     )
-    four, _ = fused.label_components(second, 4, previous=comp)
+    four, _ = components.label_components(second, 4, previous=comp)
     assert four is not comp
 
 
@@ -265,18 +265,43 @@ def test_hits_and_same_cells__in_threads_as_in_one() -> None:
     z = _dem(rows, 40, 15) * np.float32(6.0)
     slope, _ = _terrain(z, 5.0, 5.0)
     out = _scenario(slope, _depth(z.shape, "field"), fused.ScenarioParams(300.0, 480.0))
-    comp, hit = fused.label_components(out, 8)
+    comp, hit = components.label_components(out, 8)
     assert comp.n >= 2
     ref = kconn.components_with_trigger(out.domain, out.triggerable == 1, 8)
     _same(hit[comp.labels], ref)
     _same(comp.hits(out, threads=2), comp.hits(out, threads=1))
     other = out.domain.copy()
-    assert fused.same_cells(out.domain, other, threads=2)
+    assert components.same_cells(out.domain, other, threads=2)
     for r in (0, rows // 2, rows - 1):
         other[r, 7] = not other[r, 7]
-        assert not fused.same_cells(out.domain, other, threads=2)
+        assert not components.same_cells(out.domain, other, threads=2)
         other[r, 7] = not other[r, 7]
-    assert not fused.same_cells(out.domain, other[:-1])
+    assert not components.same_cells(out.domain, other[:-1])
+
+
+def test_label_components__whole_grid_domain_is_one_component(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """W = every cell (a DEM without nodata): label 1 everywhere, as scipy's, filled by
+    strips without scipy's pass; one False cell anywhere (last strip too) and scipy labels."""
+    from scipy import ndimage
+
+    z = hills(60, 40, 19).astype(np.float32) * np.float32(6.0)
+    slope, _ = _terrain(z, 5.0, 5.0)
+    out = _scenario(slope, 0.6, fused.ScenarioParams(300.0, 480.0))
+    assert components.every_cell(out.domain, threads=2)
+    ref, n_ref = ndimage.label(out.domain, structure=np.ones((3, 3), bool))
+    calls: list[int] = []
+    label = ndimage.label
+    monkeypatch.setattr(ndimage, "label", lambda *a, **k: calls.append(1) or label(*a, **k))
+    comp, hit = components.label_components(out, 8)
+    assert comp.n == n_ref == 1 and not calls
+    _same(comp.labels, ref.astype(np.int32))
+    _same(hit[comp.labels], kconn.components_with_trigger(out.domain, out.triggerable == 1, 8))
+    out.domain[-1, -1] = False
+    assert not components.every_cell(out.domain, threads=2)
+    comp, _ = components.label_components(out, 8)
+    assert calls and comp.n == 1 and comp.labels[-1, -1] == 0
 
 
 @pytest.mark.parametrize("tau_star", [1.0, 1e9])
@@ -288,7 +313,7 @@ def test_classes__all_or_no_component_hit_as_by_labels(tau_star: float) -> None:
     z[:, 20] = np.nan  # two halves at least
     slope, _ = _terrain(z, 5.0, 5.0)
     out = _scenario(slope, 0.6, fused.ScenarioParams(300.0, tau_star))
-    comp, hit = fused.label_components(out, 8)
+    comp, hit = components.label_components(out, 8)
     assert comp.n >= 2 and (hit[1:].all() if tau_star < 1e6 else not hit[1:].any())
     ref = kconn.components_with_trigger(out.domain, out.triggerable == 1, 8)
     by_mask = np.empty((2, *z.shape), np.uint8)
@@ -309,7 +334,7 @@ def test_hits__stop_once_every_component_is_marked() -> None:
     z = _dem(80, 40, 17) * np.float32(6.0)
     slope, _ = _terrain(z, 5.0, 5.0)
     out = _scenario(slope, 0.6, fused.ScenarioParams(300.0, 480.0))
-    comp, hit = fused.label_components(out, 8)
+    comp, hit = components.label_components(out, 8)
     ref = kconn.components_with_trigger(out.domain, out.triggerable == 1, 8)
     _same(hit[comp.labels], ref)
     _same(comp.hits(out, threads=2), hit)
@@ -323,27 +348,29 @@ def test_label_components__sloped_domains_reused_without_comparing(
     z = _dem(40, 36, 18) * np.float32(6.0)
     slope, _ = _terrain(z, 5.0, 5.0)
     params = fused.ScenarioParams(300.0, 480.0)
-    assert fused.domain_is_sloped(0.45, params) and fused.domain_is_sloped(0.05, params)
-    assert not fused.domain_is_sloped(0.04, params)
-    assert not fused.domain_is_sloped(float("nan"), params)
-    assert not fused.domain_is_sloped(_depth(z.shape, "field"), params)
-    assert not fused.domain_is_sloped(0.45, fused.ScenarioParams(300.0, np.full(z.shape, 480.0)))
+    assert components.domain_is_sloped(0.45, params) and components.domain_is_sloped(0.05, params)
+    assert not components.domain_is_sloped(0.04, params)
+    assert not components.domain_is_sloped(float("nan"), params)
+    assert not components.domain_is_sloped(_depth(z.shape, "field"), params)
+    assert not components.domain_is_sloped(
+        0.45, fused.ScenarioParams(300.0, np.full(z.shape, 480.0))
+    )
     first = _scenario(slope, 0.45, params)
     _same(first.domain, np.isfinite(slope))
-    comp, _ = fused.label_components(first, 8, sloped=True)
+    comp, _ = components.label_components(first, 8, sloped=True)
     second = _scenario(slope, 0.8, params)
     _same(second.domain, first.domain)
 
     def never(*args: object, **kwargs: object) -> bool:
         raise AssertionError("the grids were compared")
 
-    monkeypatch.setattr(fused, "same_cells", never)
-    again, hit = fused.label_components(second, 8, previous=comp, sloped=True)
+    monkeypatch.setattr(components, "same_cells", never)
+    again, hit = components.label_components(second, 8, previous=comp, sloped=True)
     assert again is comp
     ref = kconn.components_with_trigger(second.domain, second.triggerable == 1, 8)
     _same(hit[comp.labels], ref)
     with pytest.raises(AssertionError, match="compared"):
-        fused.label_components(second, 8, previous=comp)  # not known: compared
+        components.label_components(second, 8, previous=comp)  # not known: compared
 
 
 @pytest.mark.parametrize("n_scenarios", [1, 3])
