@@ -19,47 +19,12 @@ import xarray as xr
 from hazardmap.fields.grid import CellSizes, cell_sizes, grid_crs
 from hazardmap.fields.layers import layer
 from hazardmap.kernels.classification import CHANGE_MEANINGS, FLAG_MEANINGS, HazardClass
+from hazardmap.kernels.fused_nb import trigger_bins
 from hazardmap.version import __version__
 from hazardmap.workflow import Workflow, resolved_workflow, scenario_parameters
 
 OCTANTS = ("N", "NE", "E", "SE", "S", "SW", "W", "NW")
 ELEVATION_BAND_M = 100.0
-
-
-def aspect_octant(aspect_deg: npt.NDArray[np.floating[Any]]) -> npt.NDArray[np.int8]:
-    """Octant index 0..7 (N, NE, … NW) of an aspect (degrees); -1 where flat or nodata."""
-    with np.errstate(invalid="ignore"):
-        shifted = np.asarray(aspect_deg) + 22.5
-        idx = np.floor(_wrap_360(shifted) / 45.0)
-    return np.where(np.isfinite(idx), idx, -1).astype(np.int8)
-
-
-def _wrap_360(x: npt.NDArray[Any]) -> npt.NDArray[Any]:
-    """``x % 360.0``; for floats in [0, 720) (aspects + 22.5) as ``x − 360·(x ≥ 360)``, the
-    same bits (``x − 0`` is ``x``, ``x − 360`` is exact there) at a fifth of the cost."""
-    if x.dtype.kind != "f" or not x.size or not (np.min(x) >= 0 and np.max(x) < 720):
-        wrapped: npt.NDArray[Any] = x % 360.0
-        return wrapped
-    shift: npt.NDArray[Any] = np.multiply(x >= 360.0, x.dtype.type(360.0))
-    np.subtract(x, shift, out=shift)
-    return shift
-
-
-def bin_sums(idx: npt.NDArray[np.integer[Any]], weights: Any, minlength: int = 0) -> Any:
-    """``np.bincount(idx, weights, minlength)`` (float64, summed in order from 0.0).
-
-    ``weights`` may be a number w: every weight is w. With equal weights w = p·2^e (p odd)
-    and p × len(idx) < 2⁵³ every partial sum is exact, so the sums are the counts × w, bit
-    for bit, without a weighted pass (projected grids)."""
-    if np.ndim(weights) == 0:
-        w = float(weights)
-        if _exact_multiples(w, idx.size):
-            return np.bincount(idx, minlength=minlength) * w
-        return np.bincount(idx, weights=np.full(idx.size, w), minlength=minlength)
-    flat = np.asarray(weights).ravel()
-    if idx.size and _exact_multiples(float(flat[0]), idx.size) and bool(np.all(flat == flat[0])):
-        return np.bincount(idx, minlength=minlength) * float(flat[0])
-    return np.bincount(idx, weights=flat, minlength=minlength)
 
 
 def _uniform(area: npt.NDArray[np.float64]) -> float | None:
@@ -107,24 +72,36 @@ def trigger_sums(
     area: npt.NDArray[np.float64],
 ) -> dict[str, dict[str, float]]:
     """Partial sums of one block: triggerable area (m²) per aspect octant and 100 m band
-    (``trig``: the triggerable cells, hazard class 3 = triggerable flag 1)."""
+    (``trig``: the triggerable cells, hazard class 3 = triggerable flag 1).
+
+    One compiled pass (:func:`hazardmap.kernels.fused_nb.trigger_bins`, issue 13 session 9;
+    numpy's masks, gathers and bincounts took ~1.8 s of CPU per 8192² scenario): octant
+    ⌊((aspect + 22.5) mod 360) / 45⌋ (N = 0 … NW = 7; none where flat or nodata), band
+    ⌊elevation / 100 m⌋, in the layers' float type (other types as float64), each bin the
+    sum of its cells' areas in row order."""
+    aspect, elev = _as_float(aspect), _as_float(elev)
+    consts = (
+        *(aspect.dtype.type(c) for c in (22.5, 360.0, 45.0)),
+        elev.dtype.type(ELEVATION_BAND_M),
+    )
+    trig = np.asarray(trig, dtype=bool)
+    cells = np.broadcast_to(np.asarray(area, dtype=np.float64), trig.shape)
+    if trig.ndim != 2:
+        trig, aspect, elev, cells = (np.reshape(x, (1, -1)) for x in (trig, aspect, elev, cells))
+    octants, bands, first = trigger_bins(trig, aspect, elev, cells, consts)
     out: dict[str, dict[str, float]] = {"aspect": {}, "band": {}}
-    trig = trig.ravel()
-    w = _uniform(area)
-    t_area: Any = w if w is not None else area.ravel()[trig]
-    octant = aspect_octant(aspect.ravel()[trig])  # elementwise: select first (issue 13)
-    has = octant >= 0
-    by_octant = bin_sums(octant[has], t_area if w is not None else t_area[has], minlength=8)
-    out["aspect"] = {o: float(by_octant[i]) for i, o in enumerate(OCTANTS)}
-    t_elev = elev.ravel()[trig]
-    ok = np.isfinite(t_elev)
-    band = np.floor(t_elev[ok] / ELEVATION_BAND_M).astype(np.int64)
-    if band.size:
-        sums = bin_sums(band - band.min(), t_area if w is not None else t_area[ok])
-        for i in np.flatnonzero(sums):
-            lo = int((band.min() + i) * ELEVATION_BAND_M)
-            out["band"][f"{lo}-{lo + int(ELEVATION_BAND_M)}"] = float(sums[i])
+    out["aspect"] = {o: float(octants[i]) for i, o in enumerate(OCTANTS)}
+    for i in np.flatnonzero(bands):
+        lo = int((first + i) * ELEVATION_BAND_M)
+        out["band"][f"{lo}-{lo + int(ELEVATION_BAND_M)}"] = float(bands[i])
     return out
+
+
+def _as_float(x: npt.NDArray[Any]) -> npt.NDArray[np.floating[Any]]:
+    """``x`` if native float32/float64 (what the compiled pass takes), else as float64."""
+    x = np.asarray(x)
+    ok = x.dtype in (np.float32, np.float64) and x.dtype.isnative
+    return x if ok else np.asarray(x, dtype=np.float64)
 
 
 def _block_sums(

@@ -11,10 +11,12 @@ import xarray as xr
 
 from hazardmap.fields.grid import cell_sizes
 from hazardmap.statistics import (
+    ELEVATION_BAND_M,
+    OCTANTS,
     all_statistics,
-    aspect_octant,
     change_counts,
     scenario_statistics,
+    trigger_sums,
     write_comparison_csv,
 )
 from hazardmap.synthetic import synthetic_dem
@@ -38,9 +40,13 @@ def _dataset() -> xr.Dataset:
     return xr.Dataset({"elevation": elevation, "aspect": aspect, "hazard_class": hz})
 
 
-def test_aspect_octant__boundaries_and_nodata() -> None:
-    got = aspect_octant(np.array([0.0, 22.4, 22.5, 44.0, 180.0, 337.4, 337.6, np.nan]))
-    np.testing.assert_array_equal(got, [0, 0, 1, 1, 4, 7, 0, -1])
+def test_trigger_sums__octant_boundaries_and_nodata() -> None:
+    aspect = np.array([[0.0, 22.4, 22.5, 44.0, 180.0, 337.4, 337.6, np.nan]])
+    area = np.arange(1.0, 9.0).reshape(1, 8)  # cell k has area k + 1
+    got = trigger_sums(np.ones((1, 8), bool), aspect, np.full((1, 8), 1234.0), area)
+    octants = dict.fromkeys(OCTANTS, 0.0) | {"N": 1.0 + 2.0 + 7.0, "NE": 3.0 + 4.0, "S": 5.0}
+    assert got["aspect"] == octants | {"NW": 6.0}
+    assert got["band"] == {"1200-1300": float(area.sum())}  # flat cells count by elevation
 
 
 def test_scenario_statistics__known_areas() -> None:
@@ -96,37 +102,64 @@ def test_write_comparison_csv__rows_read_back(tmp_path: Path) -> None:
     assert [float(r["area_m2"]) for r in north] == [0.0, 3 * AREA]
 
 
-def _reference_octant(aspect: np.ndarray) -> np.ndarray:
-    """aspect_octant before issue 13's fast wrap (``%`` on every value)."""
+def _reference_trigger_sums(
+    trig: np.ndarray, aspect: np.ndarray, elev: np.ndarray, area: np.ndarray
+) -> dict[str, dict[str, float]]:
+    """trigger_sums as numpy did it before issue 13's compiled pass (``%`` wrap, masks,
+    gathers, weighted bincounts): the oracle of the kernel."""
+    trig, area = trig.ravel(), np.broadcast_to(area, aspect.shape).ravel()[trig.ravel()]
     with np.errstate(invalid="ignore"):
-        idx = np.floor(((np.asarray(aspect) + 22.5) % 360.0) / 45.0)
-    return np.where(np.isfinite(idx), idx, -1).astype(np.int8)
+        idx = np.floor(((aspect.ravel()[trig] + 22.5) % 360.0) / 45.0)
+    octant = np.where(np.isfinite(idx), idx, -1).astype(np.int8)
+    has = octant >= 0
+    by_octant = np.bincount(octant[has], weights=area[has], minlength=8)
+    out: dict[str, dict[str, float]] = {"aspect": {}, "band": {}}
+    out["aspect"] = {o: float(by_octant[i]) for i, o in enumerate(OCTANTS)}
+    t_elev = elev.ravel()[trig]
+    ok = np.isfinite(t_elev)
+    band = np.floor(t_elev[ok] / ELEVATION_BAND_M).astype(np.int64)
+    if band.size:
+        sums = np.bincount(band - band.min(), weights=area[ok])
+        for i in np.flatnonzero(sums):
+            lo = int((band.min() + i) * ELEVATION_BAND_M)
+            out["band"][f"{lo}-{lo + int(ELEVATION_BAND_M)}"] = float(sums[i])
+    return out
 
 
-def test_aspect_octant_fast_wrap_gives_the_same_octants() -> None:
-    from hazardmap.statistics import aspect_octant
-
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("areas", ["uniform", "rows"])
+def test_trigger_sums__compiled_pass_as_numpy_bit_for_bit(dtype: type, areas: str) -> None:
+    """The compiled pass against the numpy oracle: random aspects with the octant edges,
+    −0, values out of [0, 360) and NaN, elevations with NaN; one area for every cell (a
+    projected grid) or one per row (geographic): the same sums, float for float."""
     rng = np.random.default_rng(3)
-    edges = [0, 22.5, 337.5, 337.49997, 359.99997, 45, 67.5, -0.0, np.nan]
-    a = np.concatenate([rng.uniform(0, 360, 20000), edges]).astype(np.float32)
-    for values in (a, a.astype(np.float64), np.array([-10.0, 400.0, 800.0], np.float32)):
-        np.testing.assert_array_equal(aspect_octant(values), _reference_octant(values))
-    assert set(aspect_octant(a[:20000]).tolist()) == set(range(8))
+    shape = (300, 211)
+    aspect = rng.uniform(0, 360, shape).astype(dtype)
+    edges = [0, 22.5, 337.5, 337.49997, 359.99997, 45, 67.5, -0.0, -10.0, 400.0, 800.0, np.nan]
+    aspect.ravel()[: len(edges)] = edges
+    elev = rng.uniform(-50.0, 3500.0, shape).astype(dtype)
+    elev[rng.random(shape) < 0.05] = np.nan
+    trig = rng.random(shape) < 0.7
+    area = np.full(shape, 25.0) if areas == "uniform" else rng.uniform(20, 30, (shape[0], 1))
+    area = np.broadcast_to(area, shape)
+    got = trigger_sums(trig, aspect, elev, area)
+    ref = _reference_trigger_sums(trig, aspect, elev, area)
+    assert got == ref and list(got["band"]) == list(ref["band"])
+    assert all(v > 0 for v in got["aspect"].values())
+    empty = trigger_sums(np.zeros(shape, bool), aspect, elev, area)
+    assert empty == _reference_trigger_sums(np.zeros(shape, bool), aspect, elev, area)
 
 
-def test_bin_sums_equal_weights_are_the_weighted_bincount_bit_for_bit() -> None:
-    from hazardmap.statistics import _exact_multiples, bin_sums
+def test_exact_multiples__counts_times_w_are_the_weighted_bincount() -> None:
+    """class_sums' shortcut: with w = p·2^e and p·n < 2⁵³ the counts × w are the weighted
+    sums, bit for bit; otherwise the weighted pass is taken."""
+    from hazardmap.statistics import _exact_multiples
 
     rng = np.random.default_rng(4)
     idx = rng.integers(0, 8, 300_000)
-    for w in (25.0, 0.5, 30.0, 24.99999, 1 / 3):  # exact multiples or not: both paths
-        weights = np.full(idx.size, w)
-        np.testing.assert_array_equal(
-            bin_sums(idx, weights, 8), np.bincount(idx, weights=weights, minlength=8)
-        )
-    assert _exact_multiples(25.0, idx.size) and not _exact_multiples(1 / 3, idx.size)
+    for w in (25.0, 0.5, 30.0):
+        assert _exact_multiples(w, idx.size)
+        weighted = np.bincount(idx, weights=np.full(idx.size, w), minlength=8)
+        np.testing.assert_array_equal(np.bincount(idx, minlength=8) * w, weighted)
+    assert not _exact_multiples(1 / 3, idx.size) and not _exact_multiples(24.99999, idx.size)
     assert not _exact_multiples(2.0**40 + 1, 2**20)  # p·n over 2^53: the weighted pass
-    weights = rng.uniform(20, 30, idx.size)
-    np.testing.assert_array_equal(
-        bin_sums(idx, weights, 8), np.bincount(idx, weights=weights, minlength=8)
-    )

@@ -264,3 +264,59 @@ def finite_range(values: Any) -> tuple[int, float, float]:
                 lo = min(lo, np.float64(v))
                 hi = max(hi, np.float64(v))
     return n, lo, hi
+
+
+@njit(nogil=True, cache=True)
+def _remainder(x: Any, m: Any) -> Any:
+    """numpy's ``x % m`` of floats (m > 0): ``x − m`` for x in [m, 2m), ``x`` in [0, m) (both
+    exact, as fmod), else fmod with m added to a negative remainder (+0.0 for none)."""
+    if x >= 0 and x < m + m:
+        return x - m if x >= m else x
+    r = np.fmod(x, m)
+    if r != 0:
+        if r < 0:
+            r += m
+    else:
+        r = m - m  # +0.0 (numpy's copysign(0, m)), in m's type
+    return r
+
+
+@njit(nogil=True, cache=True)
+def trigger_bins(
+    trig: Any, aspect: Any, elev: Any, area: Any, consts: Any
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], int]:
+    """Triggerable area (m²) per aspect octant and per elevation band of a block.
+
+    As ``statistics.trigger_sums`` did it in numpy: octant ⌊((aspect + 22.5) mod 360) / 45⌋
+    and band ⌊elev / band⌋ in the layers' float type (``consts``: 22.5, 360, 45 and the band
+    width in that type), each bin summing its cells' ``area`` in row order (float64, as
+    ``np.bincount`` with weights); cells without a finite octant or elevation are left out.
+    Returns the 8 octant sums, the band sums (bins without cells are 0) and the first band
+    (the bands span the block's finite elevations: ⌊e / band⌋ grows with e).
+    """
+    c225, c360, c45, band_m = consts
+    h, nx = trig.shape
+    found, lo, hi = False, elev[0, 0], elev[0, 0]  # lo, hi in the elevations' type
+    for i in range(h):
+        for j in range(nx):
+            e = elev[i, j]
+            if np.isfinite(e):
+                if not found:
+                    found, lo, hi = True, e, e
+                lo, hi = min(lo, e), max(hi, e)
+    first = np.int64(np.floor(lo / band_m)) if found else np.int64(0)
+    last = np.int64(np.floor(hi / band_m)) if found else np.int64(-1)
+    octants = np.zeros(8, np.float64)
+    bands = np.zeros(last - first + 1, np.float64)
+    for i in range(h):
+        for j in range(nx):
+            if not trig[i, j]:
+                continue
+            w = np.float64(area[i, j])
+            k = np.floor(_remainder(aspect[i, j] + c225, c360) / c45)
+            if k >= 0 and k < 8:  # False for NaN
+                octants[int(k)] += w
+            e = elev[i, j]
+            if np.isfinite(e):
+                bands[np.int64(np.floor(e / band_m)) - first] += w
+    return octants, bands, int(first)
