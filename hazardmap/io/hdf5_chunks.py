@@ -22,13 +22,15 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from itertools import product
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np
 import numpy.typing as npt
 from isal import isal_zlib
+from numba import njit
 
-Compressor = Callable[[bytes, int], bytes]
+Compressor = Callable[[Any, int], bytes]
 
 #: ISA-L's highest level (its levels are 0–3; zlib's 1–9).
 ISAL_MAX_LEVEL = 3
@@ -41,11 +43,42 @@ def compressor(use_isal: bool = True) -> Compressor:
     return zlib.compress
 
 
-def shuffle(block: npt.NDArray[np.generic]) -> bytes:
-    """HDF5's shuffle filter: byte k of every element together, for k = 0 .. itemsize-1."""
+def shuffle(block: npt.NDArray[np.generic]) -> npt.NDArray[np.uint8]:
+    """HDF5's shuffle filter: byte k of every element together, for k = 0 .. itemsize-1.
+
+    Elements of 2, 4 or 8 bytes are transposed by a compiled loop (issue 13, session 9: a
+    1 MB float32 chunk 0.06 ms instead of numpy's strided copy, 0.4 ms), others by numpy."""
     size = block.dtype.itemsize
-    flat = np.ascontiguousarray(block).view(np.uint8)
-    return flat.reshape(-1, size).T.tobytes() if size > 1 else flat.tobytes()
+    flat = np.ascontiguousarray(block).reshape(-1).view(np.uint8)
+    if size == 1:
+        return flat
+    if size not in (2, 4, 8):
+        return np.ascontiguousarray(flat.reshape(-1, size).T).reshape(-1)
+    out = np.empty(flat.size, np.uint8)
+    _shuffle_into(flat, size, out)
+    return out
+
+
+@njit(nogil=True, cache=True)
+def _shuffle_into(src: npt.NDArray[np.uint8], size: int, out: npt.NDArray[np.uint8]) -> None:
+    """``out[k·n + i] = src[size·i + k]`` (n elements of ``size`` bytes: 2, 4 or 8)."""
+    n = src.size // size
+    if size == 4:
+        for i in range(n):
+            j = 4 * i
+            out[i], out[n + i], out[2 * n + i], out[3 * n + i] = (
+                src[j],
+                src[j + 1],
+                src[j + 2],
+                src[j + 3],
+            )
+    elif size == 2:
+        for i in range(n):
+            out[i], out[n + i] = src[2 * i], src[2 * i + 1]
+    else:
+        for i in range(n):
+            for k in range(8):  # a constant trip count: unrolled
+                out[k * n + i] = src[8 * i + k]
 
 
 def is_direct_writable(dset: h5py.Dataset) -> bool:

@@ -48,7 +48,20 @@ def _create(path: Path, arrays: dict[str, npt.NDArray[np.generic]], fill: bool) 
 
 def test_shuffle_is_hdf5_byte_transpose() -> None:
     a = np.array([0x01020304, 0x05060708], dtype="<u4")
-    assert shuffle(a) == bytes([4, 8, 3, 7, 2, 6, 1, 5])
+    assert shuffle(a).tobytes() == bytes([4, 8, 3, 7, 2, 6, 1, 5])
+
+
+@pytest.mark.parametrize("dtype", ["u1", "<i2", "<f4", ">f4", "<f8", "<c16"])
+def test_shuffle__compiled_transpose_as_numpy(dtype: str) -> None:
+    """The compiled loops (2, 4, 8 bytes) and numpy's (others) give numpy's byte transpose
+    of a non-contiguous block."""
+    rng = np.random.default_rng(5)
+    block = rng.integers(0, 2**31, (37, 29)).astype(dtype)[::2, 1:]
+    size = block.dtype.itemsize
+    flat = np.ascontiguousarray(block).view(np.uint8)
+    expected = flat.reshape(-1, size).T.tobytes()
+    got = shuffle(block)
+    assert got.dtype == np.uint8 and got.tobytes() == expected
 
 
 @pytest.mark.parametrize("use_isal", [True, False])
