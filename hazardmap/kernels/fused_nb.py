@@ -320,3 +320,26 @@ def trigger_bins(
             if np.isfinite(e):
                 bands[np.int64(np.floor(e / band_m)) - first] += w
     return octants, bands, int(first)
+
+
+@njit(nogil=True, cache=True)
+def shade_cells(ngx: F32, ngy: F32, sun: tuple[float, float, float, float], out: F32) -> None:
+    """Hillshade of a strip from −gx, −gy (``fused_shade.hillshade_into``'s cells), with the
+    numpy strip's operations and types: norm = √((1 + gx²) + gy²) in float32, then
+    ((sin φ + (−gx) sin θ cos φ) + (−gy) cos θ cos φ) / norm in float64, clipped to [0, 1]
+    as ``np.clip`` (NaN and −0 kept) and rounded to float32. ``sun``: sin φ, cos φ, sin θ,
+    cos θ (float64)."""
+    sin_alt, cos_alt, sin_az, cos_az = sun
+    one = np.float32(1.0)
+    h, nx = ngx.shape
+    for i in range(h):
+        for j in range(nx):
+            a, b = ngx[i, j], ngy[i, j]
+            norm = np.float32(math.sqrt((a * a + one) + b * b))
+            s = sin_alt + (np.float64(a) * sin_az) * cos_alt
+            s = (s + (np.float64(b) * cos_az) * cos_alt) / np.float64(norm)
+            if s < 0.0:
+                s = 0.0
+            if s > 1.0:
+                s = 1.0
+            out[i, j] = np.float32(s)

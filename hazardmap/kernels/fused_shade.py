@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from hazardmap.kernels import fused_nb as nb
 from hazardmap.kernels.fused import (
     NO_HALO,
     Halo,
@@ -20,7 +21,6 @@ from hazardmap.kernels.fused import (
     _block,
     _neg_gradient_strip,
     run_strips,
-    thread_scratch,
 )
 
 
@@ -43,25 +43,10 @@ def hillshade_into(
     alt, az = np.radians(altitude_deg), np.radians(azimuth_deg)  # float64 scalars
     sin_alt, cos_alt, sin_az, cos_az = np.sin(alt), np.cos(alt), np.sin(az), np.cos(az)
 
+    sun = (float(sin_alt), float(cos_alt), float(sin_az), float(cos_az))
+
     def strip(r0: int, r1: int) -> None:
         ngx, ngy = _neg_gradient_strip(b, r0, r1)
-        norm = thread_scratch("norm", ngx.shape, np.float32)
-        sq = thread_scratch("sq", ngx.shape, np.float32)
-        np.multiply(ngx, ngx, out=norm)
-        np.add(norm, np.float32(1.0), out=norm)  # 1.0 + gx·gx (float32, as the reference)
-        np.multiply(ngy, ngy, out=sq)
-        np.add(norm, sq, out=norm)
-        np.sqrt(norm, out=norm)
-        shade = thread_scratch("shade", ngx.shape, np.float64)
-        term = thread_scratch("term", ngx.shape, np.float64)
-        np.multiply(ngx, sin_az, out=shade)  # −gx sin θ (float64)
-        np.multiply(shade, cos_alt, out=shade)
-        np.add(sin_alt, shade, out=shade)  # sin φ − gx sin θ cos φ
-        np.multiply(ngy, cos_az, out=term)
-        np.multiply(term, cos_alt, out=term)
-        np.add(shade, term, out=shade)  # … − gy cos θ cos φ
-        np.divide(shade, norm, out=shade)
-        np.clip(shade, 0.0, 1.0, out=shade)
-        np.copyto(out[r0:r1], shade, casting="same_kind")
+        nb.shade_cells(ngx, ngy, sun, out[r0:r1])  # one compiled pass (session 9)
 
     run_strips(strip, b.ny, b.nx, threads)
