@@ -339,7 +339,7 @@ def shade_cells(ngx: F32, ngy: F32, sun: tuple[float, float, float, float], out:
             s = sin_alt + (np.float64(a) * sin_az) * cos_alt
             s = (s + (np.float64(b) * cos_az) * cos_alt) / np.float64(norm)
             if s < 0.0:
-                s = 0.0
+                s = np.float64(0.0)
             if s > 1.0:
-                s = 1.0
+                s = np.float64(1.0)
             out[i, j] = np.float32(s)
