@@ -19,6 +19,7 @@ import xarray as xr
 from hazardmap.fields.grid import CellSizes, cell_sizes, grid_crs
 from hazardmap.fields.layers import layer
 from hazardmap.kernels.classification import CHANGE_MEANINGS, FLAG_MEANINGS, HazardClass
+from hazardmap.kernels.fused import compilable
 from hazardmap.kernels.fused_nb import trigger_bins
 from hazardmap.version import __version__
 from hazardmap.workflow import Workflow, resolved_workflow, scenario_parameters
@@ -79,7 +80,7 @@ def trigger_sums(
     ⌊((aspect + 22.5) mod 360) / 45⌋ (N = 0 … NW = 7; none where flat or nodata), band
     ⌊elevation / 100 m⌋, in the layers' float type (other types as float64), each bin the
     sum of its cells' areas in row order."""
-    aspect, elev = _as_float(aspect), _as_float(elev)
+    aspect, elev = (compilable(np.asarray(x), np.float64) for x in (aspect, elev))
     consts = (
         *(aspect.dtype.type(c) for c in (22.5, 360.0, 45.0)),
         elev.dtype.type(ELEVATION_BAND_M),
@@ -95,13 +96,6 @@ def trigger_sums(
         lo = int((first + i) * ELEVATION_BAND_M)
         out["band"][f"{lo}-{lo + int(ELEVATION_BAND_M)}"] = float(bands[i])
     return out
-
-
-def _as_float(x: npt.NDArray[Any]) -> npt.NDArray[np.floating[Any]]:
-    """``x`` if native float32/float64 (what the compiled pass takes), else as float64."""
-    x = np.asarray(x)
-    ok = x.dtype in (np.float32, np.float64) and x.dtype.isnative
-    return x if ok else np.asarray(x, dtype=np.float64)
 
 
 def _block_sums(

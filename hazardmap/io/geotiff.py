@@ -42,7 +42,7 @@ from hazardmap.fields.backend import is_lazy
 from hazardmap.fields.layers import FLAG_NODATA, LAYERS
 from hazardmap.io.atomic import atomic_file
 from hazardmap.io.band_stats import BandStats, band_statistics
-from hazardmap.io.encoding import filled_float32
+from hazardmap.io.encoding import filled
 from hazardmap.io.geotiff_run import RunGrid, layer_statistics, run_grid
 from hazardmap.io.styles import class_colours, class_meanings, is_categorical, write_qml
 from hazardmap.io.tiles import tile_names, tile_windows
@@ -179,7 +179,7 @@ def _encode(values: npt.NDArray[Any], categorical: bool) -> npt.NDArray[Any]:
     """A block as written: uint8 classes, or float32 with nodata for non-finite values."""
     if categorical:
         return values.astype(np.uint8)
-    return filled_float32(values, FLOAT_NODATA, nonfinite=True)  # one pass (session 9)
+    return filled(values, np.float32, FLOAT_NODATA, nonfinite=True)
 
 
 def _band_metadata(

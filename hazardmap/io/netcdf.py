@@ -28,7 +28,7 @@ import xarray as xr
 from hazardmap.fields.backend import compute_in_groups, is_lazy
 from hazardmap.fields.layers import FLAG_NODATA
 from hazardmap.io import hdf5_chunks
-from hazardmap.io.encoding import filled_float32
+from hazardmap.io.encoding import filled
 from hazardmap.io.geotiff import FLOAT_NODATA
 from hazardmap.io.styles import is_categorical
 from hazardmap.version import __version__
@@ -191,16 +191,7 @@ def _stored(
     as xarray's CF encoding (netCDF4's masking) stores it; classes as int16 (255 stays the
     fill value); booleans as int8."""
     if not categorical and block.dtype.kind == "f":
-        if np.dtype(dtype) == np.float32:  # one compiled pass (issue 13, session 9)
-            return filled_float32(block, FLOAT_NODATA, nonfinite=finite)
-        out = block.astype(dtype)  # a copy; then the fill value where not kept (one pass)
-        if finite:
-            bad = np.isfinite(block)
-            np.logical_not(bad, out=bad)
-        else:
-            bad = np.isnan(block)
-        np.copyto(out, np.float32(FLOAT_NODATA), where=bad)
-        return out
+        return filled(block, dtype, FLOAT_NODATA, nonfinite=finite)
     return block.astype(dtype, copy=False)
 
 

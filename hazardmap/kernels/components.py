@@ -38,23 +38,25 @@ class Components:
         Each thread marks its own array (no shared writes); they are OR-ed at the end. Once
         one thread has marked every component the other strips are skipped (a uniform
         depth's W is usually one or a few components, all holding T cells)."""
-        per_thread: dict[int, tuple[Bool, list[int]]] = {}
+        per_thread: dict[int, Bool] = {}
+        marked: dict[int, int] = {}  #: per thread: how many labels its array holds
         done: list[bool] = []
 
         def strip(r0: int, r1: int) -> None:
             if done:
                 return
-            mine = per_thread.get(threading.get_ident())
-            if mine is None:
-                mine = per_thread[threading.get_ident()] = (np.zeros(self.n + 1, bool), [0])
-            hit, marked = mine
-            marked[0] = nb.mark_hits(self.labels[r0:r1], s.triggerable[r0:r1], hit, marked[0])
-            if marked[0] >= self.n:
+            me = threading.get_ident()
+            hit = per_thread.setdefault(me, np.zeros(self.n + 1, dtype=bool))
+            rows = slice(r0, r1)
+            marked[me] = nb.mark_hits(
+                self.labels[rows], s.triggerable[rows], hit, marked.get(me, 0)
+            )
+            if marked[me] >= self.n:
                 done.append(True)
 
         ny, nx = self.labels.shape
         run_strips(strip, ny, nx, threads)
-        marks = [hit for hit, _ in per_thread.values()] or [np.zeros(self.n + 1, dtype=bool)]
+        marks = list(per_thread.values()) or [np.zeros(self.n + 1, dtype=bool)]
         hit = np.logical_or.reduce(marks) if len(marks) > 1 else marks[0]
         hit[0] = False
         return hit

@@ -95,7 +95,7 @@ def finite_range(
     NaN) is counted whole from those two vectorised reductions, ~5× faster than the
     compiled loop that strips with nodata take."""
     parts: list[tuple[int, float, float]] = []
-    values = _compilable(values, np.float64)
+    values = compilable(values, np.float64)
 
     def strip(r0: int, r1: int) -> None:
         part = values[r0:r1]
@@ -295,7 +295,7 @@ def _rows(x: Param, r0: int, r1: int) -> Param:
     return x[r0:r1] if isinstance(x, np.ndarray) and x.ndim == 2 else x
 
 
-def _compilable(x: npt.NDArray[Any], dtype: type[np.floating]) -> npt.NDArray[Any]:
+def compilable(x: npt.NDArray[Any], dtype: type[np.floating]) -> npt.NDArray[Any]:
     """``x`` if the compiled kernels take its dtype (native float32/float64), else cast to
     ``dtype`` (big-endian, float16, integers: what the numpy strips cast them to)."""
     ok = x.dtype in (np.float32, np.float64) and x.dtype.isnative
@@ -304,7 +304,7 @@ def _compilable(x: npt.NDArray[Any], dtype: type[np.floating]) -> npt.NDArray[An
 
 def _cells(x: Param, shape: tuple[int, int], dtype: type[np.floating]) -> Any:
     """A per-cell parameter of a strip as the compiled kernel takes it (2-D, broadcast)."""
-    return _compilable(np.broadcast_to(x, shape), dtype)
+    return compilable(np.broadcast_to(x, shape), dtype)
 
 
 def scenario_into(

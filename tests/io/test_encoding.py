@@ -6,7 +6,7 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from hazardmap.io.encoding import filled_float32
+from hazardmap.io.encoding import filled
 from hazardmap.io.geotiff import FLOAT_NODATA
 
 
@@ -21,7 +21,7 @@ def _numpy(values: npt.NDArray[np.floating], nonfinite: bool) -> npt.NDArray[np.
 @pytest.mark.parametrize("dtype", ["<f4", "<f8", ">f4", "<f2"])
 @pytest.mark.parametrize("nonfinite", [True, False])
 @pytest.mark.parametrize("contiguous", [True, False])
-def test_filled_float32__as_numpy_cast_and_fill(
+def test_filled__float32_as_numpy_cast_and_fill(
     dtype: str, nonfinite: bool, contiguous: bool
 ) -> None:
     """NaN, ±inf, −0.0, subnormals and (float64) values beyond float32's range that the
@@ -32,7 +32,7 @@ def test_filled_float32__as_numpy_cast_and_fill(
     values.reshape(-1)[: len(specials)] = specials
     if not contiguous:
         values = values[:, ::2, 1:]
-    got = filled_float32(values, FLOAT_NODATA, nonfinite=nonfinite)
+    got = filled(values, np.float32, FLOAT_NODATA, nonfinite=nonfinite)
     ref = _numpy(values, nonfinite)
     assert got.dtype == np.float32 and got.shape == values.shape
     np.testing.assert_array_equal(got.view(np.uint32), ref.view(np.uint32))

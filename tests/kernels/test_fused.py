@@ -221,6 +221,21 @@ def test_terrain__infinite_elevation_as_reference() -> None:
     assert np.any(ref_s == 90.0)
 
 
+def _same_classes(
+    out: fused.ScenarioArrays,
+    ref: npt.NDArray[np.bool_],
+    comp: components.Components,
+    hit: npt.NDArray[np.bool_],
+) -> None:
+    """classes_into by the labels and hits gives the flags and classes it gives by the
+    reference connected mask."""
+    by_mask = np.empty((2, *out.domain.shape), np.uint8)
+    by_labels = np.empty((2, *out.domain.shape), np.uint8)
+    fused.classes_into(out, ref, by_mask[0], by_mask[1])
+    fused.classes_into(out, (comp.labels, hit), by_labels[0], by_labels[1])
+    _same(by_labels, by_mask)
+
+
 def test_label_components__as_components_with_trigger() -> None:
     z = _dem(50, 44, 13) * np.float32(6.0)
     slope, _ = _terrain(z, 5.0, 5.0)
@@ -228,11 +243,7 @@ def test_label_components__as_components_with_trigger() -> None:
     comp, hit = components.label_components(out, 8)
     ref = kconn.components_with_trigger(out.domain, out.triggerable == 1, 8)
     _same(hit[comp.labels], ref)
-    by_mask = np.empty((2, *z.shape), np.uint8)
-    by_labels = np.empty((2, *z.shape), np.uint8)
-    fused.classes_into(out, ref, by_mask[0], by_mask[1])
-    fused.classes_into(out, (comp.labels, hit), by_labels[0], by_labels[1])
-    _same(by_labels, by_mask)
+    _same_classes(out, ref, comp, hit)
 
 
 def test_label_components__reused_only_for_the_same_domain() -> None:
@@ -316,11 +327,7 @@ def test_classes__all_or_no_component_hit_as_by_labels(tau_star: float) -> None:
     comp, hit = components.label_components(out, 8)
     assert comp.n >= 2 and (hit[1:].all() if tau_star < 1e6 else not hit[1:].any())
     ref = kconn.components_with_trigger(out.domain, out.triggerable == 1, 8)
-    by_mask = np.empty((2, *z.shape), np.uint8)
-    by_labels = np.empty((2, *z.shape), np.uint8)
-    fused.classes_into(out, ref, by_mask[0], by_mask[1])
-    fused.classes_into(out, (comp.labels, hit), by_labels[0], by_labels[1])
-    _same(by_labels, by_mask)
+    _same_classes(out, ref, comp, hit)
 
 
 def test_hits__stop_once_every_component_is_marked() -> None:
