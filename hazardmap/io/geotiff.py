@@ -8,7 +8,9 @@ categorical nodata 255.
 GeoTIFFs are Cloud-Optimized (GDAL's COG driver): 256 × 256 tiles, internal overviews
 (``MODE`` resampling for classes, ``NEAREST`` for circular angles, ``AVERAGE`` otherwise),
 ZSTD with a predictor. The layer is first built in memory (``/vsimem``) with every tag,
-then copied once with the COG driver (:func:`copy_cog`), so the header stays COG-valid.
+then copied once with the COG driver (:func:`copy_cog`), so the header stays COG-valid; its
+overviews are computed while it is built (:mod:`hazardmap.io.overviews`: GDAL's values,
+the same file byte for byte) and the driver copies them instead of reading the layer back.
 GDAL has no TIFF tag for category names; they go to the PAM sidecar ``<name>.tif.aux.xml``
 (``<CategoryNames>``), which GDAL/QGIS read with the file.
 
@@ -23,6 +25,7 @@ import logging
 import shutil
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Mapping, Sequence
+from contextlib import closing
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +47,7 @@ from hazardmap.io.atomic import atomic_file
 from hazardmap.io.band_stats import BandStats, band_statistics
 from hazardmap.io.encoding import filled
 from hazardmap.io.geotiff_run import RunGrid, layer_statistics, run_grid
+from hazardmap.io.overviews import Pyramid
 from hazardmap.io.styles import class_colours, class_meanings, is_categorical, write_qml
 from hazardmap.io.tiles import tile_names, tile_windows
 from hazardmap.version import __version__
@@ -162,14 +166,17 @@ def write_geotiff(
         values, nx = np.asarray(da.values), da.shape[1]
         if not categorical:  # no float32 copy of a float32 layer (issue 13: peak RSS)
             band_tags.update(statistics or layer_statistics(da))
-        with MemoryFile() as mem:
+        resampling = overview_resampling(da)
+        pyramid = Pyramid(profile, resampling, None, ENCODE_ROWS, path.name)
+        with MemoryFile() as mem, closing(pyramid):
             with mem.open(**profile) as src:
                 for r0 in range(0, values.shape[0], ENCODE_ROWS):  # bounded temporaries
-                    part = values[r0 : r0 + ENCODE_ROWS]
-                    src.write(_encode(part, categorical), 1, window=Window(0, r0, nx, len(part)))
+                    stored = _encode(values[r0 : r0 + ENCODE_ROWS], categorical)
+                    src.write(stored, 1, window=Window(0, r0, nx, len(stored)))
+                    pyramid.add(stored, r0)
                 _band_metadata(src, da, band_tags, dict(tags or {}))
-            with mem.open() as src:
-                copy_cog(src, path, overview_resampling(da))
+            with mem.open() as src, pyramid.source(src) as cog_source:
+                copy_cog(cog_source, path, resampling)
     if categorical:
         write_category_names(path, _category_names(da))
     write_qml(da, path)

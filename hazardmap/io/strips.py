@@ -9,8 +9,10 @@ each finished strip here; nothing holds a whole layer:
   ``netcdf._write_eager``, bit for bit);
 - :class:`GeotiffRows`: one GeoTIFF layer, written into a tiled uncompressed temporary file
   beside its path with its ``STATISTICS_*`` tags summed as :func:`band_statistics` sums a
-  whole layer (strips of 512 rows, in order: the same digits), then copied once to a COG by
-  :func:`hazardmap.io.geotiff.copy_cog` (the in-memory writer's copy).
+  whole layer (strips of 512 rows, in order: the same digits) and its overview levels
+  computed strip by strip (:class:`hazardmap.io.overviews.Pyramid`, level files beside it),
+  then copied once to a COG by :func:`hazardmap.io.geotiff.copy_cog` (the in-memory
+  writer's copy).
 
 Strips must start on a multiple of :data:`STRIP_ALIGN` rows (NetCDF chunks, statistics).
 """
@@ -34,6 +36,7 @@ from hazardmap.fields.layers import FLAG_NODATA
 from hazardmap.io import geotiff, hdf5_chunks
 from hazardmap.io.band_stats import STRIP_ROWS, BandStats
 from hazardmap.io.netcdf import _stored
+from hazardmap.io.overviews import Pyramid
 from hazardmap.io.staging import fsync_path
 from hazardmap.io.styles import is_categorical, write_qml
 
@@ -96,6 +99,8 @@ class GeotiffRows:
         )
         self.tmp = path.with_name(f".{path.name}.strips.tif")
         self.stats = BandStats()
+        self.resampling = geotiff.overview_resampling(template)
+        self.pyramid = Pyramid(profile, self.resampling, path.parent, STRIP_ALIGN, path.name)
         with rasterio.Env(GDAL_CACHEMAX=GDAL_CACHE_BYTES):
             self.dst: Any = rasterio.open(
                 self.tmp, "w", tiled=True, blockxsize=256, blockysize=256, **profile
@@ -107,7 +112,9 @@ class GeotiffRows:
             raise ValueError(f"{self.path.name}: rows from {r0} are not aligned")
         window = Window(0, r0, values.shape[1], values.shape[0])
         with rasterio.Env(GDAL_CACHEMAX=GDAL_CACHE_BYTES):
-            self.dst.write(geotiff._encode(values, self.categorical), 1, window=window)
+            stored = geotiff._encode(values, self.categorical)
+            self.dst.write(stored, 1, window=window)
+            self.pyramid.add(stored, r0)
         if not self.categorical:
             for r in range(0, values.shape[0], STRIP_ROWS):
                 self.stats.add(np.asarray(values[r : r + STRIP_ROWS], np.float32))
@@ -123,17 +130,17 @@ class GeotiffRows:
             with rasterio.Env(GDAL_CACHEMAX=GDAL_CACHE_BYTES):
                 geotiff._band_metadata(self.dst, self.da, band_tags, self.tags)
                 self.dst.close()
-                with rasterio.open(self.tmp) as src:
-                    geotiff.copy_cog(src, self.path, geotiff.overview_resampling(self.da))
+                with rasterio.open(self.tmp) as src, self.pyramid.source(src) as cog_source:
+                    geotiff.copy_cog(cog_source, self.path, self.resampling)
         finally:
-            self.dst.close()
-            self.tmp.unlink(missing_ok=True)
+            self.abort()
         if self.categorical:
             geotiff.write_category_names(self.path, geotiff._category_names(self.da))
         write_qml(self.da, self.path)
         fsync_path(self.path)  # now, in the copy's thread: the commit's flush finds it written
 
     def abort(self) -> None:
-        """Close and remove the temporary file (a failed run)."""
+        """Close and remove the temporary files (a failed run; after the copy)."""
         self.dst.close()
+        self.pyramid.close()
         self.tmp.unlink(missing_ok=True)
