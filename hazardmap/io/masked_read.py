@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 from rasterio.enums import MaskFlags
 from rasterio.windows import Window
 
@@ -44,8 +45,17 @@ _STRIP_ROWS = 256
 
 def nodata_mask(data: npt.NDArray[Any], nodata: float) -> npt.NDArray[np.bool_]:
     """True where GDAL's nodata mask band says nodata (its value 0), for the band types of
-    :data:`_INTEGERS` and :data:`_FLOATS`; compared by row strips (no full-size temporaries)."""
+    :data:`_INTEGERS` and :data:`_FLOATS`; compared by row strips (no full-size temporaries).
+
+    float32 and float64 bands with a number as nodata: one compiled pass, the same
+    operations in the band's precision (issue 13, session 10: an 8192² DEM 0.3-0.5 s of
+    numpy passes, on the run's serial start, instead of ~0.05 s)."""
     out = np.empty(data.shape, dtype=bool)
+    if data.dtype.name in ("float32", "float64") and not math.isnan(nodata):
+        work = data.dtype.type
+        flat = np.ascontiguousarray(data).reshape(-1)
+        _near_into(flat, work(nodata), work(_FLT_EPSILON), work(2), out.reshape(-1))
+        return out
     for r0 in range(0, data.shape[0], _STRIP_ROWS):
         rows = slice(r0, r0 + _STRIP_ROWS)
         out[rows] = _nodata_strip(data[rows], nodata)
@@ -69,6 +79,15 @@ def _nodata_strip(data: npt.NDArray[Any], nodata: float) -> npt.NDArray[np.bool_
         )
     near |= values == nd
     return near
+
+
+@njit(nogil=True, cache=True)
+def _near_into(values: Any, nd: Any, eps: Any, two: Any, out: npt.NDArray[np.bool_]) -> None:
+    """GDAL's ``ARE_REAL_EQUAL(v, nd)`` as :func:`_nodata_strip` computes it, in the
+    precision of ``values`` (``nd``, ``eps`` and ``two`` of the same type)."""
+    for i in range(values.size):
+        v = values[i]
+        out[i] = abs(v - nd) < eps * abs(v + nd) * two or v == nd
 
 
 def fast_nodata(ds: Any, band: int) -> float | None:

@@ -137,3 +137,13 @@ def test_read_masked__other_masks_keep_rasterios_read(tmp_path: Path, kind: str)
         ref, got = ds.read(1, window=window, masked=True), masked_read.read_masked(ds, 1, window)
         np.testing.assert_array_equal(np.ma.getmaskarray(got), np.ma.getmaskarray(ref))
         np.testing.assert_array_equal(got.data, ref.data)
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+@pytest.mark.parametrize("nodata", [-9999.0, 0.0, 3.0e38, -3.4028234663852886e38, 1e-30])
+def test_nodata_mask__compiled_pass_is_the_numpy_comparison(dtype: str, nodata: float) -> None:
+    """The compiled float pass (session 10) against the numpy strips it replaced."""
+    values = _values(dtype, nodata, np.random.default_rng(5))
+    expected = masked_read._nodata_strip(values, nodata)
+    np.testing.assert_array_equal(masked_read.nodata_mask(values, nodata), expected)
+    assert masked_read.nodata_mask(values[:, ::2], nodata).tolist() == expected[:, ::2].tolist()
