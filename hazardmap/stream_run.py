@@ -12,14 +12,12 @@ of :data:`STREAM_ROWS` rows:
 2. per scenario: the components of W, then remote-trigger flags and classes by strip
    (``classes_into``), written the same way, the class areas summed.
 
-Same files as the in-memory run (tests/test_stream_run.py): the same fused kernels on the
-same cells, the statistics summed over the same strips in the same order, the structure of
-``map_hazard`` on a 4 × 4 stand-in (:func:`template`). Two differences: summary.json's
-``depth_mean_m`` is the float64 strip mean of the NetCDF coordinate (in memory: a float32
-``mean``, last digits), and a run without one valid depth cell keeps NaN ``depth_mean_m`` /
-``depth_max_m`` coordinates (in memory: none). Used by :func:`hazardmap.pipeline.run_workflow`
-for large in-memory runs of the standard layers as NetCDF and/or GeoTIFF (:func:`streamable`);
-what needs whole layers (PNG maps, zones, AvaFrame, change layers) runs in memory as before.
+Same files as the in-memory run (tests/test_stream_run.py): the same kernels on the same
+cells, statistics summed over the same strips in order, ``map_hazard``'s structure from a
+4 × 4 stand-in (:func:`template`); but summary.json's ``depth_mean_m`` is a float64 strip
+mean (in memory: float32, last digits) and a run without a valid depth cell keeps NaN depth
+coordinates (in memory: none). Used by :func:`hazardmap.pipeline.run_workflow` for large
+runs of the standard layers as NetCDF and/or GeoTIFF (:func:`streamable`).
 """
 
 from __future__ import annotations
@@ -227,7 +225,7 @@ class _Writers:
 
     def __init__(self, ds: xr.Dataset, stage: Path, formats: tuple[str, ...]) -> None:
         tags = geotiff.run_tags(ds)
-        self.nc = NetcdfRows(stage / "hazard.nc") if "netcdf" in formats else None
+        self.nc: NetcdfRows | None = None
         self.tifs: dict[tuple[str, int | None], GeotiffRows] = {}
         if "geotiff" in formats:
             self._open_tifs(ds, stage, tags)
@@ -236,6 +234,8 @@ class _Writers:
         self.cog_pool = ThreadPoolExecutor(2, thread_name_prefix="cog-copy")
         self.side_pool = ThreadPoolExecutor(1, thread_name_prefix="strip-side")
         self.pending: list[Future[None]] = []
+        if "netcdf" in formats:  # the NetCDF writer's first job, while the first strip is mapped
+            self.pending.append(self.pool.submit(self._open_netcdf, ds, stage / "hazard.nc"))
         self.side_jobs: list[Future[None]] = []
         self.buffers: dict[tuple[str, int], Arr] = {}
         self.submitted = 0
@@ -244,7 +244,7 @@ class _Writers:
         (stage / "terrain").mkdir(exist_ok=True)
         for name in (n for n in geotiff_standard("terrain") if n in ds.data_vars):
             self.tifs[name, None] = GeotiffRows(ds[name], stage / "terrain" / f"{name}.tif", tags)
-        shade = ds["elevation"].rename("hillshade")
+        shade = ds["elevation"].rename("hillshade").copy(deep=False)  # not the template's attrs
         shade.attrs = {"long_name": "hillshade (sun from NW, 45°)", "units": "1"}
         self.tifs["hillshade", None] = GeotiffRows(shade, stage / "terrain" / "hillshade.tif", tags)
         for k, scen in enumerate(str(s) for s in ds["scenario"].values):
@@ -266,6 +266,11 @@ class _Writers:
         ]
         self.submitted += 1
 
+    def _open_netcdf(self, ds: xr.Dataset, path: Path) -> None:
+        """``hazard.nc`` but for the grids' data (session 10: off the run's serial start)."""
+        nc_writer.write_structure(*nc_writer.cf_dataset(ds), path)
+        self.nc = NetcdfRows(path)
+
     def _write_nc(
         self, r0: int, layers: list[tuple[str, int | None, Arr]], after: Callable[[], None]
     ) -> None:
@@ -281,9 +286,8 @@ class _Writers:
                 tif.write(values, r0)
 
     def buffer(self, name: str, rows: int, cols: int, dtype: type[np.generic]) -> Arr:
-        """A strip's work array, reused every other strip: the strip in the worker has the
-        other one, the one before it is written (fresh arrays cost page faults: system
-        time was a quarter of a streamed run's CPU)."""
+        """A strip's work array, reused every other strip (the worker has the other one):
+        fresh arrays cost page faults, a quarter of a streamed run's CPU."""
         key = (name, self.submitted % 2)
         buf = self.buffers.get(key)
         if buf is None or buf.shape[0] < rows or buf.shape[1] != cols or buf.dtype != dtype:
@@ -430,9 +434,6 @@ def _stream(
 ) -> int:
     """Both passes into ``stage``; the number of valid cells."""
     formats = wf.output.formats
-    if "netcdf" in formats:
-        out, encoding = nc_writer.cf_dataset(ds)
-        nc_writer.write_structure(out, encoding, stage / "hazard.nc")
     g = _Grid(np.asarray(dem.values, np.float32), cell_sizes(ds))
     w = _Writers(ds, stage, formats)
     coords: dict[str, Arr] = {}
