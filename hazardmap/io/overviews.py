@@ -86,6 +86,14 @@ def _mode_into(src: Any, nodata: Any, out: Any) -> None:
     seen = np.empty(4, src.dtype)
     for i in range(rows):
         for j in range(cols):
+            first = src[2 * i, 2 * j]
+            if (
+                src[2 * i, 2 * j + 1] == first
+                and src[2 * i + 1, 2 * j] == first
+                and src[2 * i + 1, 2 * j + 1] == first
+            ):  # one value (or nodata) in the window: most cells of a class layer
+                out[i, j] = first
+                continue
             m = 0
             for a in range(2):
                 for b in range(2):

@@ -85,3 +85,34 @@ def test_reused_work_array__the_same_bits_as_a_fresh_one() -> None:
         tags = band_stats.band_statistics(values)
         want = fresh(values)
         assert {k: tags[k] for k in want} == want
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize(
+    "shape", [(1, 1), (1, 7), (1, 8), (1, 129), (3, 5), (7, 1000), (100, 77), (512, 8192),
+              (5, 8192 * 3 + 77)],
+)  # fmt: skip
+def test_compiled_moments__numpys_sums_bit_for_bit(shape: tuple[int, int], dtype: type) -> None:
+    """The compiled pass (session 10) repeats numpy's pieces and pairwise trees exactly."""
+    rng = np.random.default_rng(shape[0] * shape[1])
+    values = (rng.standard_normal(shape) * rng.choice([1e-3, 1.0, 1e3], shape) + 900).astype(dtype)
+    assert band_stats._agrees()
+    for nodata in (None, -9999.0, float("nan")):
+        ours = band_stats._compiled_moments(values, nodata)
+        assert ours is not None
+        assert ours == band_stats._numpy_moments(values, nodata)
+    strided = values[:, ::2]
+    assert band_stats._compiled_moments(strided, None) == band_stats._numpy_moments(strided, None)
+
+
+def test_compiled_moments__numpy_keeps_blocks_with_nan_inf_nodata_or_ints() -> None:
+    values = np.linspace(-5.0, 5.0, 1000, dtype=np.float32).reshape(10, 100)
+    for bad in (np.nan, np.inf, -np.inf):
+        v = values.copy()
+        v[3, 7] = bad
+        assert band_stats._compiled_moments(v, None) is None
+    assert band_stats._compiled_moments(values, 0.5) is None  # nodata within the range
+    assert band_stats._compiled_moments(values.astype(np.int16), None) is None
+    stats = BandStats(-9999.0)
+    stats.add(np.where(values > 4, np.float32(-9999.0), values))  # numpy's path, masked
+    assert stats.count == int((values <= 4).sum())
