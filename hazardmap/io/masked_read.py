@@ -20,6 +20,7 @@ values) is read by rasterio as before. The result is the masked array rasterio r
 from __future__ import annotations
 
 import math
+import threading
 from typing import Any
 
 import numpy as np
@@ -107,5 +108,23 @@ def read_masked(ds: Any, band: int, window: Window) -> np.ma.MaskedArray[Any, An
     if nodata is None:
         masked: np.ma.MaskedArray[Any, Any] = ds.read(band, window=window, masked=True)
         return masked
+    loading = _load_kernel(ds.dtypes[band - 1], nodata)
     data = ds.read(band, window=window)
+    if loading is not None:
+        loading.join()
     return np.ma.MaskedArray(data, mask=nodata_mask(data, nodata), fill_value=nodata)
+
+
+def _load_kernel(dtype: str, nodata: float) -> threading.Thread | None:
+    """Load the compiled comparison in a thread while GDAL decodes the window (issue 13,
+    session 10: a process's first compiled call starts numba, 0.25-0.5 s, which otherwise
+    follows the read on the run's serial start)."""
+    if dtype not in ("float32", "float64") or math.isnan(nodata):
+        return None
+    work = np.dtype(dtype).type
+    one = np.zeros(1, work)
+    thread = threading.Thread(
+        target=_near_into, args=(one, work(nodata), work(_FLT_EPSILON), work(2), np.zeros(1, bool))
+    )
+    thread.start()
+    return thread
