@@ -21,16 +21,19 @@ empty files behind). Guarantees:
 
 from __future__ import annotations
 
+import ctypes
 import errno
 import logging
 import os
 import platform
 import re
 import shutil
+import sys
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 from hazardmap.exceptions import HazardmapError, OutputError
 
@@ -213,6 +216,34 @@ def fsync_path(path: Path) -> None:
     fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _sync_file_range() -> Any:
+    """Linux's ``sync_file_range`` from the C library, or None where there is none."""
+    try:
+        call = ctypes.CDLL(None, use_errno=True).sync_file_range
+    except (AttributeError, OSError):
+        return None
+    call.argtypes = [ctypes.c_int, ctypes.c_longlong, ctypes.c_longlong, ctypes.c_uint]
+    return call
+
+
+_SYNC_FILE_RANGE = _sync_file_range() if sys.platform.startswith("linux") else None
+_SYNC_FILE_RANGE_WRITE = 2  #: start writing the range's dirty pages, do not wait
+
+
+def start_writeback(path: Path) -> None:
+    """Start writing a file's dirty pages to disk now, without waiting for it (issue 13,
+    session 10). The kernel otherwise writes back only past ~10 % of RAM dirty, so every
+    byte of a run waited for the commit's flush: ~1.6 GB at 8192², 2-3 s of disk, stalling
+    the end of the run. Linux only (``sync_file_range``); elsewhere nothing."""
+    if _SYNC_FILE_RANGE is None:
+        return
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        _SYNC_FILE_RANGE(fd, 0, 0, _SYNC_FILE_RANGE_WRITE)
     finally:
         os.close(fd)
 

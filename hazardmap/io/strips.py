@@ -37,7 +37,7 @@ from hazardmap.io import geotiff, hdf5_chunks
 from hazardmap.io.band_stats import STRIP_ROWS, BandStats
 from hazardmap.io.netcdf import _stored
 from hazardmap.io.overviews import Pyramid
-from hazardmap.io.staging import fsync_path
+from hazardmap.io.staging import fsync_path, start_writeback
 from hazardmap.io.styles import is_categorical, write_qml
 
 #: Row alignment of the strips: the NetCDF chunk (512) and the statistics' strip rows.
@@ -65,6 +65,7 @@ class NetcdfRows:
         lead = () if index is None else (index,)
         stored = _stored(values[(None,) * len(lead)], dset.dtype, values.dtype == np.uint8)
         hdf5_chunks.write_block(dset, stored, (*lead, r0, 0))
+        start_writeback(self.path)  # to disk as the run goes on, not all at its end
 
     def close(
         self, coords: Mapping[str, npt.NDArray[Any]] | None = None, flush: bool = False
@@ -137,7 +138,7 @@ class GeotiffRows:
         if self.categorical:
             geotiff.write_category_names(self.path, geotiff._category_names(self.da))
         write_qml(self.da, self.path)
-        fsync_path(self.path)  # now, in the copy's thread: the commit's flush finds it written
+        start_writeback(self.path)  # the commit's flush then finds it written (or nearly)
 
     def abort(self) -> None:
         """Close and remove the temporary files (a failed run; after the copy)."""
