@@ -163,7 +163,12 @@ def console_main() -> NoReturn:
     VRT and series directories, logging), the standard streams are flushed, and the process
     ends with ``os._exit``. A thread other than daemons still alive, ``-X dev`` or coverage
     measuring subprocesses keep the full teardown.
+
+    boto3 is kept out of the process (session 10): rasterio imports it, when installed, only
+    for S3 sessions, which a run never opens (inputs are local files, no network), and the
+    import cost 0.07-0.2 s of every run's start.
     """
+    sys.modules.setdefault("boto3", None)  # type: ignore[arg-type]
     code = main()
     others = [t for t in threading.enumerate() if t is not threading.main_thread() and not t.daemon]
     if others or sys.flags.dev_mode or "COVERAGE_PROCESS_START" in os.environ:

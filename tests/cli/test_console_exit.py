@@ -18,6 +18,11 @@ import atexit, sys, threading, time
 from pathlib import Path
 marker, mode, argv = Path(sys.argv[1]), sys.argv[2], sys.argv[3:]
 atexit.register(lambda: marker.write_text("exit handler ran"))
+atexit.register(
+    lambda: marker.with_suffix(".boto3").write_text(
+        f"{'boto3' in sys.modules} {sys.modules.get('boto3')}"
+    )
+)
 if mode == "thread":
     def late() -> None:
         done = marker.parent / "out" / "hazard.nc"
@@ -57,6 +62,7 @@ def test_a_run_exits_quickly_with_its_output_and_exit_handlers(tmp_path: Path) -
     assert "outputs in" in p.stdout.splitlines()[-1]  # the last line was flushed
     assert (tmp_path / "out" / "hazard.nc").is_file()
     assert (tmp_path / "marker.txt").read_text() == "exit handler ran"
+    assert (tmp_path / "marker.boto3").read_text() == "True None"  # kept out (S3: unused)
 
 
 def test_an_error_keeps_mains_exit_code_and_message(tmp_path: Path) -> None:
