@@ -137,6 +137,47 @@ def halve(values: npt.NDArray[Any], resampling: str, nodata: float) -> npt.NDArr
     return out
 
 
+_AGREES: dict[str, bool] = {}
+
+
+def gdal_agrees(resampling: str) -> bool:
+    """Whether :func:`halve` and :func:`overview_shapes` give this GDAL's COG levels for
+    ``resampling`` (checked once per process on a small probe with nodata; a GDAL that
+    resamples otherwise keeps computing its own)."""
+    if resampling not in _AGREES:
+        _AGREES[resampling] = _probe(resampling)
+    return _AGREES[resampling]
+
+
+def _probe(resampling: str) -> bool:
+    rng = np.random.default_rng(7)
+    if resampling == "MODE":
+        values: npt.NDArray[Any] = rng.choice(np.array([1, 2, 3, 255], np.uint8), (512, 768))
+        nodata = 255.0
+    else:
+        values = rng.standard_normal((512, 768)).astype(np.float32)
+        nodata = -9999.0
+        values[rng.random(values.shape) < 0.2] = nodata
+    profile = {"driver": "GTiff", "width": 768, "height": 512, "count": 1, "nodata": nodata}
+    profile.update(crs="EPSG:32632", transform=rasterio.Affine(10.0, 0, 0, 0, -10.0, 0))
+    with MemoryFile() as mem, MemoryFile(ext=".tif") as cog:
+        with mem.open(**profile, dtype=values.dtype.name) as dst:
+            dst.write(values, 1)
+        with mem.open() as src, rasterio.Env(COG_TMP_COMPRESSION="NONE"):
+            rasterio.shutil.copy(
+                src, cog.name, driver="COG", blocksize=BLOCK, compress="NONE",
+                overviews="AUTO", overview_resampling=resampling,
+            )  # fmt: skip
+        level = values
+        for k, shape in enumerate(overview_shapes(values.shape)):
+            level = halve(level, resampling, nodata)
+            with rasterio.open(cog.name, overview_level=k) as ovr:
+                if level.shape != shape or not np.array_equal(ovr.read(1), level):
+                    return False
+        with rasterio.open(cog.name) as f:
+            return len(f.overviews(1)) == len(overview_shapes(values.shape))
+
+
 class Pyramid:
     """The overview levels of one GeoTIFF layer, fed the layer's stored strips in order.
 
@@ -156,6 +197,8 @@ class Pyramid:
         done = rule is not None and str(profile["dtype"]) in rule[1]
         most = (align & -align).bit_length() - 1 if done else 0  # align's factors of 2
         self.levels = exact_levels(shape, most)
+        if self.levels and not gdal_agrees(resampling):
+            self.levels = 0  # this GDAL resamples otherwise: its own levels, as before
         if resampling == "NEAREST" and self.levels < len(self.shapes):
             self.levels = 0  # GDAL picks a tail's cells from the layer, not the level before
         self.where, self.stem = where, stem

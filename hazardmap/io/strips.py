@@ -101,7 +101,8 @@ class GeotiffRows:
         self.tmp = path.with_name(f".{path.name}.strips.tif")
         self.stats = BandStats()
         self.resampling = geotiff.overview_resampling(template)
-        self.pyramid = Pyramid(profile, self.resampling, path.parent, STRIP_ALIGN, path.name)
+        self.profile = profile
+        self.pyramid: Pyramid | None = None  # made by the first strip, in its thread
         with rasterio.Env(GDAL_CACHEMAX=GDAL_CACHE_BYTES):
             self.dst: Any = rasterio.open(
                 self.tmp, "w", tiled=True, blockxsize=256, blockysize=256, **profile
@@ -115,7 +116,7 @@ class GeotiffRows:
         with rasterio.Env(GDAL_CACHEMAX=GDAL_CACHE_BYTES):
             stored = geotiff._encode(values, self.categorical)
             self.dst.write(stored, 1, window=window)
-            self.pyramid.add(stored, r0)
+            self._pyramid().add(stored, r0)
         if not self.categorical:
             for r in range(0, values.shape[0], STRIP_ROWS):
                 self.stats.add(np.asarray(values[r : r + STRIP_ROWS], np.float32))
@@ -131,7 +132,7 @@ class GeotiffRows:
             with rasterio.Env(GDAL_CACHEMAX=GDAL_CACHE_BYTES):
                 geotiff._band_metadata(self.dst, self.da, band_tags, self.tags)
                 self.dst.close()
-                with rasterio.open(self.tmp) as src, self.pyramid.source(src) as cog_source:
+                with rasterio.open(self.tmp) as src, self._pyramid().source(src) as cog_source:
                     geotiff.copy_cog(cog_source, self.path, self.resampling)
         finally:
             self.abort()
@@ -143,5 +144,13 @@ class GeotiffRows:
     def abort(self) -> None:
         """Close and remove the temporary files (a failed run; after the copy)."""
         self.dst.close()
-        self.pyramid.close()
+        if self.pyramid is not None:
+            self.pyramid.close()
         self.tmp.unlink(missing_ok=True)
+
+    def _pyramid(self) -> Pyramid:
+        if self.pyramid is None:
+            self.pyramid = Pyramid(
+                self.profile, self.resampling, self.path.parent, STRIP_ALIGN, self.path.name
+            )
+        return self.pyramid

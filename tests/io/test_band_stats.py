@@ -93,10 +93,13 @@ def test_reused_work_array__the_same_bits_as_a_fresh_one() -> None:
               (5, 8192 * 3 + 77)],
 )  # fmt: skip
 def test_compiled_moments__numpys_sums_bit_for_bit(shape: tuple[int, int], dtype: type) -> None:
-    """The compiled pass (session 10) repeats numpy's pieces and pairwise trees exactly."""
+    """The compiled pass (session 10) repeats numpy's pieces and pairwise trees exactly
+    (numpy 2.4, measured; the probe of ``_agrees`` is checked by the first case here)."""
     rng = np.random.default_rng(shape[0] * shape[1])
     values = (rng.standard_normal(shape) * rng.choice([1e-3, 1.0, 1e3], shape) + 900).astype(dtype)
-    assert band_stats._agrees()
+    if not band_stats._agrees():  # a numpy that sums otherwise: its own sums are kept
+        assert band_stats._compiled_moments(values, None) is None
+        return
     for nodata in (None, -9999.0, float("nan")):
         ours = band_stats._compiled_moments(values, nodata)
         assert ours is not None
@@ -116,3 +119,10 @@ def test_compiled_moments__numpy_keeps_blocks_with_nan_inf_nodata_or_ints() -> N
     stats = BandStats(-9999.0)
     stats.add(np.where(values > 4, np.float32(-9999.0), values))  # numpy's path, masked
     assert stats.count == int((values <= 4).sum())
+
+
+def test_the_probe_agrees_on_the_numpy_measured() -> None:
+    """numpy 2.4 (measured): its float32 sums are pieces of 8192 values, pairwise each."""
+    if not np.__version__.startswith("2.4."):
+        pytest.skip(f"the sums were measured on numpy 2.4, not {np.__version__}")
+    assert band_stats._agrees()

@@ -104,6 +104,8 @@ def test_exact_levels_stop_at_the_first_odd_side() -> None:
 def test_each_level_is_gdals_from_the_level_before(
     resampling: str, make: Any, nodata: float
 ) -> None:
+    if not overviews.gdal_agrees(resampling):  # the writers then keep GDAL's own levels
+        pytest.skip(f"GDAL {rasterio.__gdal_version__} resamples {resampling} otherwise")
     values = make((2048, 1024))
     gdal = _gdal_levels(values, resampling, nodata)
     assert len(gdal) == 3
@@ -156,11 +158,36 @@ def test_the_cog_is_gdals_file_byte_for_byte(
 ) -> None:
     values = _classes(shape) if resampling == "MODE" else _floats(shape)
     where = tmp_path if shape[0] % 3 == 0 else None  # level files on disk or in memory
+    probe = Pyramid(_profile(values, 0.0), resampling, None, 512, "probe")
+    probe.close()
+    exact = exact_levels(shape, 9) and overviews.gdal_agrees(resampling)
+    assert bool(probe.levels) == bool(exact) or resampling == "NEAREST"  # NEAREST tails: GDAL
     _write(values, resampling, tmp_path / "ours.tif", where, 512)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ours.tif"]  # temporaries gone
     with monkeypatch.context() as m:
         m.setattr(overviews, "KERNELS", {})  # no rule done here: GDAL computes every level
         _write(values, resampling, tmp_path / "gdal.tif", None, 512)
+    assert filecmp.cmp(tmp_path / "ours.tif", tmp_path / "gdal.tif", shallow=False)
+
+
+def test_the_probe_agrees_on_the_gdal_measured() -> None:
+    """GDAL 3.10 (the rasterio 1.4 wheels'): the rules above are its rules."""
+    if not rasterio.__gdal_version__.startswith("3.10."):
+        pytest.skip(f"the rules were measured on GDAL 3.10, not {rasterio.__gdal_version__}")
+    assert all(overviews.gdal_agrees(r) for r in ("AVERAGE", "MODE", "NEAREST"))
+
+
+def test_a_gdal_that_resamples_otherwise_keeps_its_own_levels(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(overviews, "_AGREES", {"AVERAGE": False})
+    values = _floats((1024, 1024))
+    pyramid = Pyramid(_profile(values, geotiff.FLOAT_NODATA), "AVERAGE", None, 512, "x.tif")
+    assert pyramid.levels == 0  # nothing computed here: the COG driver makes every level
+    pyramid.close()
+    _write(values, "AVERAGE", tmp_path / "ours.tif", None, 512)
+    monkeypatch.setattr(overviews, "KERNELS", {})
+    _write(values, "AVERAGE", tmp_path / "gdal.tif", None, 512)
     assert filecmp.cmp(tmp_path / "ours.tif", tmp_path / "gdal.tif", shallow=False)
 
 
