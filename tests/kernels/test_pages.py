@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mmap
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -158,8 +159,10 @@ def test_populate_faults_pages_in_without_writing() -> None:
 def test_populate_all_faults_every_part_in_and_keeps_values() -> None:
     """populate_all on 2 threads: every array resident, values written before unchanged;
     arrays that cannot be faulted in (strided) are left alone."""
+    # fresh anonymous maps: numpy's empty may reuse heap memory another test left resident
+    maps = [mmap.mmap(-1, 32 << 20) for _ in range(3)]
+    arrays = [np.frombuffer(m, np.float32) for m in maps]
     before = _resident_bytes()
-    arrays = [np.empty(8 << 20, np.float32) for _ in range(3)]
     for i, a in enumerate(arrays):
         a[:1024] = i + 0.5
     pages.populate_all([*arrays, np.empty((64, 4096), np.uint8)[:, ::2]], threads=2)
