@@ -9,8 +9,7 @@ GeoTIFFs are Cloud-Optimized (GDAL's COG driver): 256 × 256 tiles, internal ove
 (``MODE`` resampling for classes, ``NEAREST`` for circular angles, ``AVERAGE`` otherwise),
 ZSTD with a predictor. The layer is first built in memory (``/vsimem``) with every tag,
 then copied once with the COG driver (:func:`copy_cog`), so the header stays COG-valid; its
-overviews are computed while it is built (:mod:`hazardmap.io.overviews`: GDAL's values,
-the same file byte for byte) and the driver copies them instead of reading the layer back.
+overviews are made while it is built (:mod:`hazardmap.io.overviews`: GDAL's own file).
 GDAL has no TIFF tag for category names; they go to the PAM sidecar ``<name>.tif.aux.xml``
 (``<CategoryNames>``), which GDAL/QGIS read with the file.
 
@@ -48,6 +47,7 @@ from hazardmap.io.band_stats import BandStats, band_statistics
 from hazardmap.io.encoding import filled
 from hazardmap.io.geotiff_run import RunGrid, layer_statistics, run_grid
 from hazardmap.io.overviews import Pyramid
+from hazardmap.io.staging import start_writeback
 from hazardmap.io.styles import class_colours, class_meanings, is_categorical, write_qml
 from hazardmap.io.tiles import tile_names, tile_windows
 from hazardmap.version import __version__
@@ -180,6 +180,7 @@ def write_geotiff(
     if categorical:
         write_category_names(path, _category_names(da))
     write_qml(da, path)
+    start_writeback(path)  # to disk while the run goes on; the commit's flush waits less
 
 
 def _encode(values: npt.NDArray[Any], categorical: bool) -> npt.NDArray[Any]:

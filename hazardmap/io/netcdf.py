@@ -30,6 +30,7 @@ from hazardmap.fields.layers import FLAG_NODATA
 from hazardmap.io import hdf5_chunks
 from hazardmap.io.encoding import filled
 from hazardmap.io.geotiff import FLOAT_NODATA
+from hazardmap.io.staging import start_writeback
 from hazardmap.io.styles import is_categorical
 from hazardmap.version import __version__
 
@@ -163,6 +164,7 @@ def write_netcdf(ds: xr.Dataset, path: Path, codec: str = "zlib") -> None:
     with h5py.File(path, "r+") if codec == "zlib" else nullcontext() as f:
         for name in (n for n in grids if n not in lazy and f is not None):
             _write_eager(f, name, out[name])
+            start_writeback(path)  # to disk while the rest is written (session 10)
     if lazy:  # a time series (issue 17): one step at a time
         _write_netcdf_blocks(out, path, lazy, direct=codec == "zlib", by_step="time" in out.dims)
 
