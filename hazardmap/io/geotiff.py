@@ -48,7 +48,13 @@ from hazardmap.io.encoding import filled
 from hazardmap.io.geotiff_run import RunGrid, layer_statistics, run_grid
 from hazardmap.io.overviews import Pyramid
 from hazardmap.io.staging import start_writeback
-from hazardmap.io.styles import class_colours, class_meanings, is_categorical, write_qml
+from hazardmap.io.styles import (
+    class_colours,
+    class_meanings,
+    is_categorical,
+    write_category_names,
+    write_qml,
+)
 from hazardmap.io.tiles import tile_names, tile_windows
 from hazardmap.version import __version__
 
@@ -157,9 +163,7 @@ def write_geotiff(
         grid.crs_wkt,
         grid.transform,
     )
-    band_tags = {k: str(v) for k, v in da.attrs.items() if k in ("units", "long_name")}
-    if categorical:
-        band_tags.update(_category_tags(da))
+    band_tags = layer_band_tags(da)
     if is_lazy(da):
         _write_geotiff_blocks(da, path, profile, band_tags, dict(tags or {}))
     else:
@@ -177,10 +181,25 @@ def write_geotiff(
                 _band_metadata(src, da, band_tags, dict(tags or {}))
             with mem.open() as src, pyramid.source(src) as cog_source:
                 copy_cog(cog_source, path, resampling)
-    if categorical:
+    finish_layer(da, path)
+
+
+def layer_band_tags(da: xr.DataArray) -> dict[str, str]:
+    """A layer's band tags but its statistics: unit, long name and, for classes, the
+    meaning of each value (both writers: in memory and by strips)."""
+    tags = {k: str(v) for k, v in da.attrs.items() if k in ("units", "long_name")}
+    if is_categorical(da):
+        tags.update(_category_tags(da))
+    return tags
+
+
+def finish_layer(da: xr.DataArray, path: Path) -> None:
+    """After a layer's COG is written: its category names (PAM ``.aux.xml``), its QGIS
+    style, and its writeback to disk started (the commit's flush then waits less)."""
+    if is_categorical(da):
         write_category_names(path, _category_names(da))
     write_qml(da, path)
-    start_writeback(path)  # to disk while the run goes on; the commit's flush waits less
+    start_writeback(path)
 
 
 def _encode(values: npt.NDArray[Any], categorical: bool) -> npt.NDArray[Any]:
@@ -276,36 +295,6 @@ def _colour_table(da: xr.DataArray) -> dict[int, tuple[int, int, int, int]]:
     colours = class_colours(da)
     colours.setdefault(FLAG_NODATA, (0, 0, 0, 0))
     return {int(k): v for k, v in colours.items()}
-
-
-def aux_xml_path(path: Path) -> Path:
-    """GDAL's PAM sidecar of a raster: ``<name>.tif.aux.xml``."""
-    return Path(f"{path}.aux.xml")
-
-
-def write_category_names(path: Path, names: list[str], band: int = 1) -> Path:
-    """Add GDAL category names of ``band`` to the raster's PAM sidecar (merging if present).
-
-    rasterio has no ``SetCategoryNames``; GDAL keeps GeoTIFF category names in the PAM
-    ``.aux.xml`` anyway, so writing it directly is what GDAL itself would do.
-    """
-    aux = aux_xml_path(path)
-    root = ET.parse(aux).getroot() if aux.exists() else ET.Element("PAMDataset")
-    el = next(
-        (b for b in root.iter("PAMRasterBand") if b.get("band") == str(band)),
-        None,
-    )
-    if el is None:
-        el = ET.SubElement(root, "PAMRasterBand", band=str(band))
-    for old in el.findall("CategoryNames"):
-        el.remove(old)
-    cats = ET.SubElement(el, "CategoryNames")
-    for name in names:
-        ET.SubElement(cats, "Category").text = name
-    tree = ET.ElementTree(root)
-    ET.indent(tree)
-    tree.write(aux, encoding="utf-8", xml_declaration=False)
-    return aux
 
 
 def geotiff_layers(ds: xr.Dataset, names: Iterable[str]) -> list[str]:

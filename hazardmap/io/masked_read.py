@@ -52,10 +52,8 @@ def nodata_mask(data: npt.NDArray[Any], nodata: float) -> npt.NDArray[np.bool_]:
     operations in the band's precision (issue 13, session 10: an 8192² DEM 0.3-0.5 s of
     numpy passes, on the run's serial start, instead of ~0.05 s)."""
     out = np.empty(data.shape, dtype=bool)
-    if data.dtype.name in ("float32", "float64") and not math.isnan(nodata):
-        work = data.dtype.type
-        flat = np.ascontiguousarray(data).reshape(-1)
-        _near_into(flat, work(nodata), work(_FLT_EPSILON), work(2), out.reshape(-1))
+    if _compiled(data.dtype.name, nodata):
+        _near(np.ascontiguousarray(data).reshape(-1), nodata, out.reshape(-1))
         return out
     for r0 in range(0, data.shape[0], _STRIP_ROWS):
         rows = slice(r0, r0 + _STRIP_ROWS)
@@ -80,6 +78,17 @@ def _nodata_strip(data: npt.NDArray[Any], nodata: float) -> npt.NDArray[np.bool_
         )
     near |= values == nd
     return near
+
+
+def _compiled(dtype: str, nodata: float) -> bool:
+    """Whether :func:`nodata_mask` compares a band of ``dtype`` in one compiled pass."""
+    return dtype in ("float32", "float64") and not math.isnan(nodata)
+
+
+def _near(flat: npt.NDArray[Any], nodata: float, out: npt.NDArray[np.bool_]) -> None:
+    """:func:`_near_into` with its constants in the type of ``flat``."""
+    work = flat.dtype.type
+    _near_into(flat, work(nodata), work(_FLT_EPSILON), work(2), out)
 
 
 @njit(nogil=True, cache=True)
@@ -119,12 +128,8 @@ def _load_kernel(dtype: str, nodata: float) -> threading.Thread | None:
     """Load the compiled comparison in a thread while GDAL decodes the window (issue 13,
     session 10: a process's first compiled call starts numba, 0.25-0.5 s, which otherwise
     follows the read on the run's serial start)."""
-    if dtype not in ("float32", "float64") or math.isnan(nodata):
+    if not _compiled(dtype, nodata):
         return None
-    work = np.dtype(dtype).type
-    one = np.zeros(1, work)
-    thread = threading.Thread(
-        target=_near_into, args=(one, work(nodata), work(_FLT_EPSILON), work(2), np.zeros(1, bool))
-    )
+    thread = threading.Thread(target=_near, args=(np.zeros(1, dtype), nodata, np.zeros(1, bool)))
     thread.start()
     return thread

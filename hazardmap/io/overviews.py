@@ -163,11 +163,8 @@ def _probe(resampling: str) -> bool:
     with MemoryFile() as mem, MemoryFile(ext=".tif") as cog:
         with mem.open(**profile, dtype=values.dtype.name) as dst:
             dst.write(values, 1)
-        with mem.open() as src, rasterio.Env(COG_TMP_COMPRESSION="NONE"):
-            rasterio.shutil.copy(
-                src, cog.name, driver="COG", blocksize=BLOCK, compress="NONE",
-                overviews="AUTO", overview_resampling=resampling,
-            )  # fmt: skip
+        with mem.open() as src:
+            _gdal_cog(src, cog.name, resampling)
         level = values
         for k, shape in enumerate(overview_shapes(values.shape)):
             level = halve(level, resampling, nodata)
@@ -270,11 +267,8 @@ class Pyramid:
                 path = (self.where / f".{self.stem}.tail.tif").resolve()
                 stack.callback(path.unlink, missing_ok=True)
                 name = str(path)
-            with rasterio.open(self._names()[-1]) as src, rasterio.Env(COG_TMP_COMPRESSION="NONE"):
-                rasterio.shutil.copy(
-                    src, name, driver="COG", blocksize=BLOCK, compress="NONE",
-                    overviews="AUTO", overview_resampling=self.resampling,
-                )  # fmt: skip
+            with rasterio.open(self._names()[-1]) as src:
+                _gdal_cog(src, name, self.resampling)
             yield [f"GTIFF_DIR:{k}:{name}" for k in range(2, 2 + len(self.shapes) - self.levels)]
 
     def close(self) -> None:
@@ -286,6 +280,15 @@ class Pyramid:
         if self.where is not None:
             for k in range(self.levels):
                 self._level_path(k).unlink(missing_ok=True)
+
+
+def _gdal_cog(src: Any, name: str, resampling: str) -> None:
+    """An uncompressed COG of ``src`` at ``name`` with GDAL's own overview levels."""
+    with rasterio.Env(COG_TMP_COMPRESSION="NONE"):
+        rasterio.shutil.copy(
+            src, name, driver="COG", blocksize=BLOCK, compress="NONE", overviews="AUTO",
+            overview_resampling=resampling,
+        )  # fmt: skip
 
 
 def _with_overviews(xml: str, names: list[str]) -> str:

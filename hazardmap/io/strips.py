@@ -38,7 +38,7 @@ from hazardmap.io.band_stats import STRIP_ROWS, BandStats
 from hazardmap.io.netcdf import _stored
 from hazardmap.io.overviews import Pyramid
 from hazardmap.io.staging import fsync_path, start_writeback
-from hazardmap.io.styles import is_categorical, write_qml
+from hazardmap.io.styles import is_categorical
 
 #: Row alignment of the strips: the NetCDF chunk (512) and the statistics' strip rows.
 STRIP_ALIGN = 512
@@ -123,10 +123,8 @@ class GeotiffRows:
 
     def finish(self) -> None:
         """Tags, the COG copy, category names and the QGIS style; the temporary removed."""
-        band_tags = {k: str(v) for k, v in self.da.attrs.items() if k in ("units", "long_name")}
-        if self.categorical:
-            band_tags.update(geotiff._category_tags(self.da))
-        else:
+        band_tags = geotiff.layer_band_tags(self.da)
+        if not self.categorical:
             band_tags.update(self.stats.tags())
         try:
             with rasterio.Env(GDAL_CACHEMAX=GDAL_CACHE_BYTES):
@@ -136,10 +134,7 @@ class GeotiffRows:
                     geotiff.copy_cog(cog_source, self.path, self.resampling)
         finally:
             self.abort()
-        if self.categorical:
-            geotiff.write_category_names(self.path, geotiff._category_names(self.da))
-        write_qml(self.da, self.path)
-        start_writeback(self.path)  # the commit's flush then finds it written (or nearly)
+        geotiff.finish_layer(self.da, self.path)
 
     def abort(self) -> None:
         """Close and remove the temporary files (a failed run; after the copy)."""

@@ -1,7 +1,8 @@
 """Legends and QGIS styles: class colours and labels, and ``.qml`` files beside GeoTIFFs.
 
 Colours, labels and ramps come from the layer catalogue (:mod:`hazardmap.fields.layers`),
-the same as the GeoTIFF colour tables and category names (:mod:`hazardmap.io.writers`)
+the same as the GeoTIFF colour tables and category names (:mod:`hazardmap.io.geotiff`;
+the names go to GDAL's PAM sidecar ``<name>.tif.aux.xml``, :func:`write_category_names`)
 and the quicklook maps (:mod:`hazardmap.io.quicklook`).
 
 QGIS loads ``<layer>.qml`` automatically when ``<layer>.tif`` is added to a project:
@@ -342,3 +343,33 @@ def zones_qml(
     ET.SubElement(root, "layerOpacity").text = "1"
     ET.indent(root)
     return f"{QML_DOCTYPE}\n{ET.tostring(root, encoding='unicode')}\n"
+
+
+def aux_xml_path(path: Path) -> Path:
+    """GDAL's PAM sidecar of a raster: ``<name>.tif.aux.xml``."""
+    return Path(f"{path}.aux.xml")
+
+
+def write_category_names(path: Path, names: list[str], band: int = 1) -> Path:
+    """Add GDAL category names of ``band`` to the raster's PAM sidecar (merging if present).
+
+    rasterio has no ``SetCategoryNames``; GDAL keeps GeoTIFF category names in the PAM
+    ``.aux.xml`` anyway, so writing it directly is what GDAL itself would do.
+    """
+    aux = aux_xml_path(path)
+    root = ET.parse(aux).getroot() if aux.exists() else ET.Element("PAMDataset")
+    el = next(
+        (b for b in root.iter("PAMRasterBand") if b.get("band") == str(band)),
+        None,
+    )
+    if el is None:
+        el = ET.SubElement(root, "PAMRasterBand", band=str(band))
+    for old in el.findall("CategoryNames"):
+        el.remove(old)
+    cats = ET.SubElement(el, "CategoryNames")
+    for name in names:
+        ET.SubElement(cats, "Category").text = name
+    tree = ET.ElementTree(root)
+    ET.indent(tree)
+    tree.write(aux, encoding="utf-8", xml_declaration=False)
+    return aux
