@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from hazardmap.fields.runout import SIDE_BY_SIDE_CELLS
 from hazardmap.kernels.runout import available_threads
 from hazardmap.pipeline import estimate_run_memory, runout_bytes_per_cell
 from hazardmap.workflow import load_workflow
@@ -58,3 +59,19 @@ def test_memory__preview_mode_one_stack_and_a_visit_grid_per_thread(
     )
     assert runout_bytes_per_cell(one) == 2 * 14 + 170 + 88 + 16
     assert runout_bytes_per_cell(two) - runout_bytes_per_cell(one) == 16
+
+
+def test_memory__scenarios_routed_side_by_side_each_hold_their_work_arrays(
+    write_workflow: Callable[..., Path],
+) -> None:
+    """Issue 13: on a small grid the two scenarios are routed side by side, one thread each:
+    two sets of work arrays and stacks; a grid over SIDE_BY_SIDE_CELLS routes one at a time."""
+    two = load_workflow(write_workflow(WF + "[runout]\nthreads = 2\n", "two.toml"))
+    one = load_workflow(write_workflow(WF + "[runout]\nthreads = 1\n", "one.toml"))
+    small, large = 300 * 400, SIDE_BY_SIDE_CELLS + 1
+    assert runout_bytes_per_cell(two, small) == 2 * 14 + 2 * (170 + 88)
+    assert runout_bytes_per_cell(two, large) == runout_bytes_per_cell(two)
+    assert runout_bytes_per_cell(one, small) == runout_bytes_per_cell(one)
+    with_two = estimate_run_memory(two, (300, 400), 5.0)
+    plain = estimate_run_memory(load_workflow(write_workflow(WF, "plain.toml")), (300, 400), 5.0)
+    assert with_two.bytes_per_cell - plain.bytes_per_cell == 2 * 14 + 2 * (170 + 88)

@@ -27,7 +27,7 @@ DEM: the runout needs the grid to fit in memory once (about 30 B per cell).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -47,6 +47,11 @@ from hazardmap.kernels.classification import HazardClass
 #: DEM, labels, the results and the kernel's 88 B/cell output stack per thread on a
 #: grid-wide window).
 MAX_GATHERED_CELLS = 8192 * 8192
+
+#: Issue 13: largest grid whose scenarios are routed side by side (:func:`scenario_workers`).
+#: Each routing holds ~300 B/cell of working memory (:func:`hazardmap.run_memory.
+#: runout_bytes_per_cell`): at most ~0.3 GiB per scenario in flight.
+SIDE_BY_SIDE_CELLS = 2**20
 
 F64 = npt.NDArray[np.float64]
 I32 = npt.NDArray[np.int32]
@@ -100,6 +105,24 @@ class RunoutParams:
     def n_threads(self) -> int:
         """The threads a run uses: :attr:`threads`, or all cores for 0."""
         return self.threads if self.threads > 0 else kr.available_threads()
+
+    def shared(self, workers: int) -> RunoutParams:
+        """These parameters for one of ``workers`` scenarios routed side by side: the
+        threads split among them (at least one each; the layers do not depend on it)."""
+        return replace(self, threads=max(1, self.n_threads // max(workers, 1)))
+
+
+def scenario_workers(params: RunoutParams, scenarios: int, cells: int) -> int:
+    """Issue 13: how many scenarios' runouts are routed side by side, each on its share of
+    :attr:`RunoutParams.n_threads` (:meth:`RunoutParams.shared`).
+
+    The scenarios are independent, and a scenario's own threads share little in preview
+    mode (the demo's 5 scenarios: 1.11-1.14 s on 2 threads against 1.16-1.24 s on one). Only
+    grids up to :data:`SIDE_BY_SIDE_CELLS`, so that the extra working memory stays small.
+    """
+    if cells > SIDE_BY_SIDE_CELLS:
+        return 1
+    return max(1, min(scenarios, params.n_threads))
 
 
 def label_components(mask: Bool, connectivity: kconn.Connectivity) -> I32:

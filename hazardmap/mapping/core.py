@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -24,7 +25,7 @@ from hazardmap.fields.grid import CellSizes, cell_sizes, grid_crs
 from hazardmap.fields.hazard import ConnectivityParams, layer_attrs, scenario_dataset
 from hazardmap.fields.layers import CATEGORICAL, STANDARD_LAYERS, cf_attrs
 from hazardmap.fields.probability import trigger_probability_field
-from hazardmap.fields.runout import RunoutParams, runout_dataset  # issue 16
+from hazardmap.fields.runout import RunoutParams, runout_dataset, scenario_workers  # issue 16
 from hazardmap.io.dem import check_dem_values
 from hazardmap.io.depth import check_depth_values, depth_array
 from hazardmap.kernels import components as kcomp
@@ -248,18 +249,32 @@ def _scenario_layers(name: str, inp: ScenarioInput, run: _Run, k: int = 0) -> xr
             np.float32
         )
         ds["wind_exposure_sx"].attrs = layer_attrs("wind_exposure_sx")
-    if run.runout is not None:  # issue 16: after the scenario layers
-        ds = ds.merge(_runout_layers(run, ds))
     return ds
 
 
-def _runout_layers(run: _Run, ds: xr.Dataset) -> xr.Dataset:
+def _with_runouts(run: _Run, scenarios: list[xr.Dataset]) -> list[xr.Dataset]:
+    """Issue 16: each scenario with its runout layers (after its scenario layers). Issue
+    13: the scenarios are routed side by side where :func:`scenario_workers` allows, the
+    runout's threads shared among them (the same layers)."""
+    if run.runout is None:
+        return scenarios
+    workers = scenario_workers(run.runout, len(scenarios), run.dem.size)
+    params = run.runout.shared(workers)
+
+    def with_runout(ds: xr.Dataset) -> xr.Dataset:
+        return ds.merge(_runout_layers(run, ds, params))
+
+    if workers == 1:
+        return [with_runout(ds) for ds in scenarios]
+    with ThreadPoolExecutor(workers, thread_name_prefix="runout") as pool:
+        return list(pool.map(with_runout, scenarios))
+
+
+def _runout_layers(run: _Run, ds: xr.Dataset, params: RunoutParams) -> xr.Dataset:
     """Issue 16: runout of the triggerable zones (the components of T), exposure classes."""
-    if run.runout is None or "hazard_class" not in ds:
+    if "hazard_class" not in ds:
         raise InputDataError("the runout needs the hazard_class layer of the scenario")
-    return runout_dataset(
-        run.dem, ds["hazard_class"], run.sizes, run.runout, run.params.connectivity
-    )
+    return runout_dataset(run.dem, ds["hazard_class"], run.sizes, params, run.params.connectivity)
 
 
 def _as_input(value: DepthInput | ScenarioInput) -> ScenarioInput:
@@ -320,6 +335,7 @@ def map_hazard(
             tqdm(inputs.items(), desc="scenarios", unit="scenario", disable=None, leave=False)
         )
     ]
+    per_scenario = _with_runouts(run, per_scenario)
     scen = _stack_scenarios(per_scenario, inputs, density_kg_m3, tau_star_pa, run.stacks)
     terrain = run.terrain if forest is None else run.terrain.assign(forest_cover=forest.layer())
     ds = xr.merge(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -12,12 +13,14 @@ from hazardmap.exceptions import UnsupportedError
 from hazardmap.fields.grid import CellSizes, cell_sizes
 from hazardmap.fields.layers import RUNOUT_LAYERS
 from hazardmap.fields.runout import (
+    SIDE_BY_SIDE_CELLS,
     ExposureClass,
     RunoutParams,
     block_tops,
     label_components,
     routed_cells,
     runout_arrays,
+    scenario_workers,
     zone_window,
 )
 from hazardmap.kernels import runout as kr
@@ -172,6 +175,47 @@ def test_numpy_equals_dask() -> None:
         assert lazy[name].chunks is not None, name
         assert_numpy_equals_dask(eager[name], lazy[name])
     assert (eager["exposure_class"].values == ExposureClass.RELEASE).any()
+
+
+@pytest.mark.parametrize("preview", [False, True])
+def test_scenarios_side_by_side__the_layers_of_one_at_a_time(
+    monkeypatch: pytest.MonkeyPatch, preview: bool
+) -> None:
+    """Issue 13: on two threads the scenarios are routed side by side, one thread each; the
+    layers equal routing them one after the other on one thread."""
+    import threading
+
+    import hazardmap.mapping.core as core
+
+    seen: list[tuple[str, int]] = []
+    routed = core.runout_dataset
+
+    def spy(*args: Any) -> xr.Dataset:
+        seen.append((threading.current_thread().name, args[3].n_threads))
+        return routed(*args)
+
+    monkeypatch.setattr(core, "runout_dataset", spy)
+    dem = synthetic_dem("ridge", (40, 50), 10.0, 35.0)
+    depths = {"a": 0.4, "b": 0.6, "c": 0.9}
+    base = RunoutParams(alpha_deg=30.0, max_release_cells=60, preview_mode=preview)
+    serial = map_hazard(dem, depths, runout=base)
+    assert seen == [("MainThread", 1)] * 3
+    seen.clear()
+    side = map_hazard(dem, depths, runout=replace(base, threads=2))
+    assert sorted(n for _, n in seen) == [1, 1, 1]
+    assert all(name.startswith("runout") for name, _ in seen)
+    xr.testing.assert_identical(serial, side)
+    assert (serial["exposure_class"].values == ExposureClass.RELEASE).any()
+
+
+def test_scenario_workers__threads_shared_on_small_grids_only() -> None:
+    four = RunoutParams(threads=4)
+    assert scenario_workers(four, 5, SIDE_BY_SIDE_CELLS) == 4
+    assert scenario_workers(four, 3, 100) == 3  # no more workers than scenarios
+    assert scenario_workers(four, 5, SIDE_BY_SIDE_CELLS + 1) == 1  # large: one at a time
+    assert scenario_workers(RunoutParams(threads=1), 5, 100) == 1
+    assert four.shared(3).threads == 1 and four.shared(2).threads == 2
+    assert four.shared(1) == four
 
 
 def test_chunked__too_large_a_grid_to_gather_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
