@@ -99,13 +99,31 @@ def zone_labels(
 
 
 def zone_polygons(labels: npt.NDArray[np.int32], transform: Affine) -> npt.NDArray[np.object_]:
-    """One shapely Polygon per label (index label − 1), traced along cell edges."""
+    """One shapely Polygon per label (index label − 1), traced along cell edges.
+
+    Issue 13: every ring of GDAL's polygons is made in one ``shapely.linearrings`` call and
+    every polygon in one ``shapely.polygons`` call (the same geometries as
+    ``shapely.geometry.shape`` of each, which builds them coordinate by coordinate in Python:
+    the demo's 10 556 zones 0.43 -> 0.19 s).
+    """
     n = int(labels.max(initial=0))
+    traced = {  # label - 1 -> rings, shell first (a label in two pieces: the last, as before)
+        int(value) - 1: geom["coordinates"]
+        for geom, value in rasterio.features.shapes(
+            labels, mask=labels > 0, connectivity=4, transform=transform
+        )
+    }
     polygons = np.empty(n, dtype=object)
-    for geom, value in rasterio.features.shapes(
-        labels, mask=labels > 0, connectivity=4, transform=transform
-    ):
-        polygons[int(value) - 1] = shapely.geometry.shape(geom)
+    if not traced:
+        return polygons
+    rings = [ring for of in traced.values() for ring in of]
+    owner = [k for k, of in traced.items() for _ in of]
+    lengths = np.array([len(r) for r in rings])
+    xy = np.array([xy for ring in rings for xy in ring], dtype=np.float64)
+    ring = shapely.linearrings(xy, indices=np.repeat(np.arange(len(rings)), lengths))
+    order = np.argsort(owner, kind="stable")  # by polygon, each one's shell still first
+    present, index = np.unique(np.asarray(owner)[order], return_inverse=True)
+    polygons[present] = shapely.polygons(ring[order], indices=index)  # labels may skip
     return polygons
 
 

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import rasterio.features
+import shapely
+from affine import Affine
 from scipy import ndimage
 
-from hazardmap.io.vector import FOUR_CONNECTED, _label_extremes
+from hazardmap.io.vector import FOUR_CONNECTED, _label_extremes, zone_polygons
 
 
 def test_label_extremes__equal_ndimage_minimum_maximum_also_without_finite_values() -> None:
@@ -29,3 +32,28 @@ def test_label_extremes__equal_ndimage_minimum_maximum_also_without_finite_value
 def test_label_extremes__no_zone() -> None:
     lo, hi = _label_extremes(np.ones((4, 4)), np.zeros((4, 4), np.int32), 0)
     assert lo.size == hi.size == 0
+
+
+def test_zone_polygons__the_geometries_of_shapely_shape_holes_and_skipped_labels() -> None:
+    """Issue 13: the polygons made in one shapely call are GDAL's polygons as
+    ``shapely.geometry.shape`` makes them, byte for byte (WKB); a label without cells
+    (labels may skip) has no polygon; a label the square cut in two keeps its last piece."""
+    rng = np.random.default_rng(3)
+    zones = ndimage.binary_opening(rng.random((60, 70)) > 0.45)
+    labels, n = ndimage.label(zones, structure=FOUR_CONNECTED)
+    labels = np.where(labels == 2, 0, labels).astype(np.int32)  # label 2 skipped
+    labels[20:30, 20:30] = n + 1  # a square with a hole holding another zone
+    labels[23:27, 23:27] = n + 2
+    transform = Affine(5.0, 0.0, 600000.0, 0.0, -5.0, 5200000.0)
+    got = zone_polygons(labels, transform)
+    want = np.empty(n + 2, dtype=object)
+    for geom, value in rasterio.features.shapes(
+        labels, mask=labels > 0, connectivity=4, transform=transform
+    ):
+        want[int(value) - 1] = shapely.geometry.shape(geom)
+    assert got[1] is None and want[1] is None
+    assert shapely.get_num_interior_rings(got[n]) == 1  # the holed square
+    kept = [i for i in range(n + 2) if want[i] is not None]
+    assert len(kept) > 20
+    assert [shapely.to_wkb(got[i]) for i in kept] == [shapely.to_wkb(want[i]) for i in kept]
+    assert all(got[i] is None for i in range(n + 2) if want[i] is None)
