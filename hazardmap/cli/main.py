@@ -153,6 +153,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def _names_scheduler(arg: str) -> bool:
+    """Whether a command-line word is ``--scheduler`` (or an abbreviation argparse takes)."""
+    option = arg.split("=", 1)[0]
+    return len(option) > 2 and "--scheduler".startswith(option)
+
+
 def console_main() -> NoReturn:
     """The ``hazardmap`` console script and ``python -m hazardmap.cli``: :func:`main`, then
     a quick exit (issue 13, session 7).
@@ -166,9 +172,14 @@ def console_main() -> NoReturn:
 
     boto3 is kept out of the process (session 10): rasterio imports it, when installed, only
     for S3 sessions, which a run never opens (inputs are local files, no network), and the
-    import cost 0.07-0.2 s of every run's start.
+    import cost 0.07-0.2 s of every run's start. So is dask.distributed (session 11) unless
+    the command line names a scheduler (``--scheduler``): xarray's ``to_netcdf`` asks dask
+    for the current scheduler, and dask imports distributed to look for a client (0.3 s,
+    holding the GIL in a writer thread), which a process that never connects has not.
     """
     sys.modules.setdefault("boto3", None)  # type: ignore[arg-type]
+    if not any(_names_scheduler(arg) for arg in sys.argv[1:]):
+        sys.modules.setdefault("distributed", None)  # type: ignore[arg-type]
     code = main()
     others = [t for t in threading.enumerate() if t is not threading.main_thread() and not t.daemon]
     if others or sys.flags.dev_mode or "COVERAGE_PROCESS_START" in os.environ:

@@ -23,6 +23,11 @@ atexit.register(
         f"{'boto3' in sys.modules} {sys.modules.get('boto3')}"
     )
 )
+atexit.register(
+    lambda: marker.with_suffix(".distributed").write_text(
+        f"{'distributed' in sys.modules} {sys.modules.get('distributed') is None}"
+    )
+)
 if mode == "thread":
     def late() -> None:
         done = marker.parent / "out" / "hazard.nc"
@@ -63,6 +68,17 @@ def test_a_run_exits_quickly_with_its_output_and_exit_handlers(tmp_path: Path) -
     assert (tmp_path / "out" / "hazard.nc").is_file()
     assert (tmp_path / "marker.txt").read_text() == "exit handler ran"
     assert (tmp_path / "marker.boto3").read_text() == "True None"  # kept out (S3: unused)
+    # no --scheduler: dask.distributed kept out too (the NetCDF writer would import it)
+    assert (tmp_path / "marker.distributed").read_text() == "True True"
+
+
+def test_names_scheduler__the_option_and_its_abbreviations_only() -> None:
+    from hazardmap.cli.main import _names_scheduler
+
+    assert _names_scheduler("--scheduler") and _names_scheduler("--scheduler=tcp://h:8786")
+    assert _names_scheduler("--sched")
+    assert not _names_scheduler("--overwrite") and not _names_scheduler("scheduler.toml")
+    assert not _names_scheduler("--") and not _names_scheduler("-s")
 
 
 def test_an_error_keeps_mains_exit_code_and_message(tmp_path: Path) -> None:
