@@ -38,6 +38,7 @@ from hazardmap.io.depth import depth_array, read_depth_raster
 from hazardmap.io.opener import open_raster
 from hazardmap.io.staging import check_target
 from hazardmap.io.tiles import build_vrt
+from hazardmap.kernels.fold import prepare_fixed_points
 from hazardmap.kernels.pages import on_small_pages
 from hazardmap.mapping import DepthInput, ScenarioInput, depth_on_grid, map_hazard
 from hazardmap.outputs import start_pictures, write_run
@@ -293,6 +294,8 @@ def run_workflow(
     out_dir = Path(out) if out is not None else wf.output.dir
     overwrite = wf.output.overwrite if overwrite is None else overwrite
     check_target(out_dir, overwrite)
+    if wf.output.layers == "all":  # issue 13: the model layers' table, while the DEM is read
+        prepare_fixed_points()
     with collect_run_log() as run_log, dask_client(scheduler):
         dem = load_dem(wf, chunks, stream)  # (timed with the mapping, as before)
         check_formats(wf, dem)

@@ -175,9 +175,12 @@ def console_main() -> NoReturn:
     import cost 0.07-0.2 s of every run's start. So is dask.distributed (session 11) unless
     the command line names a scheduler (``--scheduler``): xarray's ``to_netcdf`` asks dask
     for the current scheduler, and dask imports distributed to look for a client (0.3 s,
-    holding the GIL in a writer thread), which a process that never connects has not.
+    holding the GIL in a writer thread), which a process that never connects has not. And
+    cffi (session 11): numba's first compiled call imports it, and its C parser pycparser
+    (0.12 s), to type cffi functions, which no kernel here calls.
     """
     sys.modules.setdefault("boto3", None)  # type: ignore[arg-type]
+    sys.modules.setdefault("cffi", None)  # type: ignore[arg-type]
     if not any(_names_scheduler(arg) for arg in sys.argv[1:]):
         sys.modules.setdefault("distributed", None)  # type: ignore[arg-type]
     code = main()

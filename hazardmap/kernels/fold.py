@@ -10,6 +10,7 @@ rounded figures are kept for comparison only. Plain numpy, vectorised, no I/O.
 from __future__ import annotations
 
 import functools
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -127,14 +128,35 @@ def _bisect_branch(
         above = s0 > target
         # Branch A (decreasing): Σ_0(mid) > target → root is right of mid.
         move_lo = above if log else ~above
-        lo_v = np.where(move_lo, mid, lo_v)
-        hi_v = np.where(move_lo, hi_v, mid)
+        new_lo = np.where(move_lo, mid, lo_v)
+        new_hi = np.where(move_lo, hi_v, mid)
+        # issue 13: a step that moves no bound repeats itself: the 64 steps' result
+        if np.array_equal(new_lo, lo_v) and np.array_equal(new_hi, hi_v):
+            break
+        lo_v, hi_v = new_lo, new_hi
     mid = 0.5 * (lo_v + hi_v)
     return np.exp(mid) if log else mid
 
 
-@functools.cache
+_TABLE_LOCK = threading.Lock()
+
+
 def _fixed_point_table() -> _FixedPointTable:
+    """The table of :func:`_build_fixed_point_table`, built once by the first thread to ask."""
+    with _TABLE_LOCK:
+        return _build_fixed_point_table()
+
+
+def prepare_fixed_points() -> None:
+    """Issue 13: build the fixed-point table in a daemon thread (0.3-0.45 s of numpy on
+    large arrays, mostly outside the GIL, once per process) while the caller goes on; the
+    first :func:`fixed_points` waits for it."""
+    if _build_fixed_point_table.cache_info().currsize == 0:
+        threading.Thread(target=_fixed_point_table, name="fixed-points", daemon=True).start()
+
+
+@functools.cache
+def _build_fixed_point_table() -> _FixedPointTable:
     """Build the N_A, N_R table on a uniform grid in x = ln(Σ − Σ*) (cached)."""
     fold = sigma_star()
     x = np.linspace(_X_MIN, _X_MAX, _TABLE_SIZE)

@@ -23,7 +23,7 @@ from hazardmap.fields.backend import is_lazy
 from hazardmap.fields.depth import uniform_depth
 from hazardmap.fields.grid import CellSizes, cell_sizes, grid_crs
 from hazardmap.fields.hazard import ConnectivityParams, layer_attrs, scenario_dataset
-from hazardmap.fields.layers import CATEGORICAL, STANDARD_LAYERS, cf_attrs
+from hazardmap.fields.layers import CATEGORICAL, MODEL_LAYERS, STANDARD_LAYERS, cf_attrs
 from hazardmap.fields.probability import trigger_probability_field
 from hazardmap.fields.runout import RunoutParams, runout_dataset, scenario_workers  # issue 16
 from hazardmap.io.dem import check_dem_values
@@ -31,6 +31,7 @@ from hazardmap.io.depth import check_depth_values, depth_array
 from hazardmap.kernels import components as kcomp
 from hazardmap.kernels import fused as kfused
 from hazardmap.kernels.extent import ExtentSpec
+from hazardmap.kernels.fold import prepare_fixed_points
 from hazardmap.kernels.pages import on_small_pages, populate_all
 from hazardmap.mapping.coords import _georeference, _global_attrs, _stack_scenarios
 from hazardmap.mapping.inputs import DepthInput, ScenarioInput
@@ -326,6 +327,8 @@ def map_hazard(
     if not is_lazy(dem):
         check_dem_values(np.asarray(dem.values), "array passed to map_hazard", check_range=False)
     inputs = {name: _as_input(v) for name, v in depths.items()}
+    if set(layers) & set(MODEL_LAYERS):  # issue 13: their table is built meanwhile
+        prepare_fixed_points()
     run = _make_run(
         dem, inputs, density_kg_m3, tau_star_pa, connectivity, layers, forest, roughness, runout
     )

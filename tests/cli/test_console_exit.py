@@ -28,6 +28,11 @@ atexit.register(
         f"{'distributed' in sys.modules} {sys.modules.get('distributed') is None}"
     )
 )
+atexit.register(
+    lambda: marker.with_suffix(".cffi").write_text(
+        f"{'cffi' in sys.modules} {sys.modules.get('cffi') is None} {'pycparser' in sys.modules}"
+    )
+)
 if mode == "thread":
     def late() -> None:
         done = marker.parent / "out" / "hazard.nc"
@@ -70,6 +75,8 @@ def test_a_run_exits_quickly_with_its_output_and_exit_handlers(tmp_path: Path) -
     assert (tmp_path / "marker.boto3").read_text() == "True None"  # kept out (S3: unused)
     # no --scheduler: dask.distributed kept out too (the NetCDF writer would import it)
     assert (tmp_path / "marker.distributed").read_text() == "True True"
+    # numba's cffi support kept out: no C parser imported (the run's kernels ran)
+    assert (tmp_path / "marker.cffi").read_text() == "True True False"
 
 
 def test_names_scheduler__the_option_and_its_abbreviations_only() -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
@@ -174,3 +176,43 @@ def test_trigger_sensitivity__clipped_ratio_and_nan_passthrough() -> None:
     _, n_r = fo.fixed_points(np.array([7.0, 15.0, 100.0]))
     sens = fo.trigger_sensitivity(n_r)
     assert 0 < sens[0] < sens[1] < 1 and sens[2] == 1.0
+
+
+def _bisect_64_steps(target: np.ndarray, lo: float, hi: float, log: bool) -> np.ndarray:
+    """The table's bisection as it was: always 64 steps."""
+    lo_v, hi_v = np.full_like(target, lo), np.full_like(target, hi)
+    for _ in range(64):
+        mid = 0.5 * (lo_v + hi_v)
+        above = fo.fixed_point_sigma(np.exp(mid) if log else mid) > target
+        move_lo = above if log else ~above
+        lo_v, hi_v = np.where(move_lo, mid, lo_v), np.where(move_lo, hi_v, mid)
+    mid = 0.5 * (lo_v + hi_v)
+    return np.exp(mid) if log else mid
+
+
+def test_bisect_branch__stopping_when_no_bound_moves_gives_the_64_steps_bits() -> None:
+    """Issue 13: a step that moves no bound would repeat forever; stopping there is exact."""
+    fold = fo.sigma_star()
+    target = fold.sigma_star + np.exp(np.linspace(fo._X_MIN, fo._X_MAX, 4097))
+    for lo, hi, log in (
+        (np.log(1e-60), np.log(fold.nc_star), True),
+        (fold.nc_star, float(np.nextafter(0.5, 0.0)), False),
+    ):
+        got = fo._bisect_branch(target, lo, hi, log)
+        assert got.tobytes() == _bisect_64_steps(target, lo, hi, log).tobytes()
+
+
+def test_prepare_fixed_points__the_table_built_in_a_thread_the_same_values() -> None:
+    sigma = np.linspace(fo.sigma_star().sigma_star + 1e-3, 40.0, 1000)
+    before = fo.fixed_points(sigma)
+    fo._build_fixed_point_table.cache_clear()
+    fo.prepare_fixed_points()
+    builder = [t for t in threading.enumerate() if t.name == "fixed-points"]
+    assert builder  # building while this thread goes on
+    after = fo.fixed_points(sigma)  # waits for the table
+    assert fo._build_fixed_point_table.cache_info().currsize == 1
+    for a, b in zip(before, after, strict=True):
+        assert a.tobytes() == b.tobytes()
+    fo.prepare_fixed_points()  # built: no second thread
+    builder[0].join()
+    assert not [t for t in threading.enumerate() if t.name == "fixed-points"]
