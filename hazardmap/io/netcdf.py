@@ -10,7 +10,6 @@ them label variables, CF §6.1; the checker only skips its monotonicity test on 
 
 from __future__ import annotations
 
-import gc
 import os
 from collections.abc import Sequence
 from contextlib import nullcontext
@@ -179,11 +178,15 @@ def write_structure(
         da = out[name]
         if not is_lazy(da):
             shell[name] = da.copy(data=dsa.empty(da.shape, dtype=da.dtype, chunks=da.shape))
-    structure = shell.to_netcdf(
-        path, engine="netcdf4", format="NETCDF4", encoding=encoding, compute=False
-    )
-    del structure, shell  # the file is complete but for the deferred data, written below
-    gc.collect()  # closes xarray's handle on the file
+    # xarray's own steps of to_netcdf: the numpy variables are written, the placeholders'
+    # writes are kept by a writer never synced (never computed); then the file is closed
+    # (session 11: to_netcdf(compute=False) kept it open in a reference cycle, which took a
+    # full gc.collect, 0.1-0.2 s holding the GIL, to close)
+    store = xr.backends.NetCDF4DataStore.open(path, mode="w", format="NETCDF4")
+    try:
+        shell.dump_to_store(store, encoding=encoding)
+    finally:
+        store.close()
 
 
 def _stored(
