@@ -18,7 +18,6 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 from scipy import ndimage, sparse
-from scipy.sparse import csgraph
 
 BoolArray = npt.NDArray[np.bool_]
 FloatArray = npt.NDArray[np.floating]
@@ -130,6 +129,8 @@ def trigger_distance(
         (np.concatenate(lengths), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
     ).tocsr()
     sources = index[trig]
+    from scipy.sparse import csgraph  # issue 13: imported where used (46 ms at start-up)
+
     dist = csgraph.dijkstra(graph, directed=False, indices=sources, min_only=True, limit=limit_m)
     dist = np.where(np.isfinite(dist), dist, np.nan)
     out[domain] = dist.astype(np.float32)
@@ -280,6 +281,8 @@ def _global_components(
             total += summaries[i][j].n + 1
     a, b = _border_pairs(summaries, offsets, connectivity == 8)
     graph = sparse.coo_matrix((np.ones(a.size, np.int8), (a, b)), shape=(total, total))
+    from scipy.sparse import csgraph  # (chunked runs only)
+
     _, component = csgraph.connected_components(graph, directed=False)
     return np.asarray(component, np.int64), offsets
 
