@@ -182,7 +182,8 @@ def write_structure(
     # writes are kept by a writer never synced (never computed); then the file is closed
     # (session 11: to_netcdf(compute=False) kept it open in a reference cycle, which took a
     # full gc.collect, 0.1-0.2 s holding the GIL, to close)
-    store = xr.backends.NetCDF4DataStore.open(path, mode="w", format="NETCDF4")
+    opener: Any = xr.backends.NetCDF4DataStore.open  # untyped in xarray
+    store = opener(path, mode="w", format="NETCDF4")
     try:
         shell.dump_to_store(store, encoding=encoding)
     finally:

@@ -253,6 +253,12 @@ def _scenario_layers(name: str, inp: ScenarioInput, run: _Run, k: int = 0) -> xr
     return ds
 
 
+def _every_scenario(inputs: Mapping[str, ScenarioInput], run: _Run) -> list[xr.Dataset]:
+    """Each scenario's layers, in order (a progress bar on a terminal)."""
+    items = tqdm(inputs.items(), desc="scenarios", unit="scenario", disable=None, leave=False)
+    return [_scenario_layers(name, inp, run, k) for k, (name, inp) in enumerate(items)]
+
+
 def _with_runouts(run: _Run, scenarios: list[xr.Dataset]) -> list[xr.Dataset]:
     """Issue 16: each scenario with its runout layers (after its scenario layers). Issue
     13: the scenarios are routed side by side where :func:`scenario_workers` allows, the
@@ -327,18 +333,10 @@ def map_hazard(
     if not is_lazy(dem):
         check_dem_values(np.asarray(dem.values), "array passed to map_hazard", check_range=False)
     inputs = {name: _as_input(v) for name, v in depths.items()}
-    if set(layers) & set(MODEL_LAYERS):  # issue 13: their table is built meanwhile
-        prepare_fixed_points()
     run = _make_run(
         dem, inputs, density_kg_m3, tau_star_pa, connectivity, layers, forest, roughness, runout
     )
-    per_scenario = [
-        _scenario_layers(name, inp, run, k)
-        for k, (name, inp) in enumerate(
-            tqdm(inputs.items(), desc="scenarios", unit="scenario", disable=None, leave=False)
-        )
-    ]
-    per_scenario = _with_runouts(run, per_scenario)
+    per_scenario = _with_runouts(run, _every_scenario(inputs, run))
     scen = _stack_scenarios(per_scenario, inputs, density_kg_m3, tau_star_pa, run.stacks)
     terrain = run.terrain if forest is None else run.terrain.assign(forest_cover=forest.layer())
     ds = xr.merge(
@@ -360,6 +358,8 @@ def _make_run(
     runout: RunoutParams | None = None,
 ) -> _Run:
     """What every scenario shares: terrain, cell sizes, wind exposures (computed once)."""
+    if set(layers) & set(MODEL_LAYERS):  # issue 13: their table is built meanwhile
+        prepare_fixed_points()
     sizes = cell_sizes(dem)
     run = _Run(
         dem,
