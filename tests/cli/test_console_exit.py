@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import netCDF4
+
 REPO = Path(__file__).resolve().parents[2]
 
 #: argv[1]: marker an exit handler writes; argv[2]: "thread" to leave a worker thread
@@ -86,6 +88,16 @@ def test_names_scheduler__the_option_and_its_abbreviations_only() -> None:
     assert _names_scheduler("--sched")
     assert not _names_scheduler("--overwrite") and not _names_scheduler("scheduler.toml")
     assert not _names_scheduler("--") and not _names_scheduler("-s")
+
+
+def test_a_chunked_run_computes_on_dask_without_distributed(tmp_path: Path) -> None:
+    """dask asks for a distributed client before each compute; kept out, it finds none."""
+    wf = _workflow(tmp_path)
+    p = _run(tmp_path, "plain", "run", str(wf), "--chunk-size", "256", "--overwrite")
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "marker.distributed").read_text() == "True True"
+    with netCDF4.Dataset(tmp_path / "out" / "hazard.nc") as nc:
+        assert nc["hazard_class"][:].count() > 0
 
 
 def test_an_error_keeps_mains_exit_code_and_message(tmp_path: Path) -> None:
