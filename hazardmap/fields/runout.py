@@ -83,8 +83,9 @@ class RunoutParams:
     dominance_flux (issue 16, session 3): 0 (default) routes every selected cell; f in
     (0, 1] skips a release cell that a higher cell of the same zone reached with flux ≥ f
     (:func:`hazardmap.kernels.runout.runout`), measured in benchmarks/results/runout.md.
-    threads: threads routing release cells (numba; 1 = serial, 0 = all cores). The layers
-    are bit-identical for any number of threads.
+    threads: threads routing release cells (numba; 1 = serial, 0 = all cores), shared
+    among the scenarios where they are routed side by side (:func:`scenario_workers`). The
+    layers are bit-identical for any number of threads.
     preview_mode (issue 16, session 4): com4FlowPy's ``previewMode``: within each collapse
     component, a release cell that the path of a higher release cell reached with z_δ > 0
     is not routed (hs40 of the demo: 1 875 of 101 787 cells; errors against the full
