@@ -30,6 +30,7 @@ from hazardmap.fields import critical_stress as fcs
 from hazardmap.fields.backend import is_lazy
 from hazardmap.fields.depth import elevation_gradient_field
 from hazardmap.fields.extent import ForestInput, RoughnessParams
+from hazardmap.fields.grid import grid_crs
 from hazardmap.fields.layers import ALL_LAYERS, STANDARD_LAYERS
 from hazardmap.io.avaframe import check_grid
 from hazardmap.io.cover import check_cover, read_cover_raster
@@ -49,6 +50,7 @@ from hazardmap.run_memory import (
     choose_chunks,
     estimate_run_memory,
     runout_bytes_per_cell,
+    runout_scenarios,
 )
 from hazardmap.series_run import expand_series, has_series, map_series, open_scenario_series
 from hazardmap.stream_run import inputs_streamable, stream_workflow, streamable
@@ -71,6 +73,7 @@ __all__ = [
     "map_workflow",
     "run_workflow",
     "runout_bytes_per_cell",
+    "runout_scenarios",
     "scenario_inputs",
 ]
 
@@ -82,9 +85,21 @@ _VRT_DIRS: list[tempfile.TemporaryDirectory[str]] = []
 def _raster_shape(path: Path) -> tuple[tuple[int, int], float]:
     """Rows, columns and the finer cell size (m, ~111 km per degree if geographic)."""
     with open_raster(path, "DEM") as ds:  # the guarded opener: refusals name the file
-        res = float(min(abs(ds.res[0]), abs(ds.res[1])))
         geographic = ds.crs is not None and ds.crs.is_geographic
-        return (int(ds.height), int(ds.width)), res * (111_320.0 if geographic else 1.0)
+        return (int(ds.height), int(ds.width)), _finer_cell_m(ds.res, geographic)
+
+
+def _finer_cell_m(res: tuple[float, float], geographic: bool) -> float:
+    """The finer cell size of a grid (m, ~111 km per degree if geographic)."""
+    return float(min(abs(res[0]), abs(res[1]))) * (111_320.0 if geographic else 1.0)
+
+
+def _runout_scenarios(wf: Workflow, dem: xr.DataArray) -> int:
+    """Issue 13: the scenarios the run may route side by side (:func:`runout_scenarios`)."""
+    if wf.runout is None:
+        return 1
+    cell_m = _finer_cell_m(dem.rio.resolution(), grid_crs(dem).is_geographic)
+    return runout_scenarios(wf, (dem.shape[0], dem.shape[1]), cell_m)
 
 
 def load_dem(wf: Workflow, chunks: int | None = None, stream: bool | None = None) -> xr.DataArray:
@@ -245,6 +260,7 @@ def map_workflow(
             attrs=attrs,
             layers=ALL_LAYERS if wf.output.layers == "all" else STANDARD_LAYERS,
             runout=wf.runout,  # issue 16
+            runout_scenarios=_runout_scenarios(wf, dem),  # issue 13: what the budget holds
             forest=forest_input(wf, dem),  # issue 15
             roughness=_roughness(wf),
         )

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hazardmap.exceptions import ResourceError, WorkflowError
-from hazardmap.fields.runout import scenario_workers
+from hazardmap.fields.runout import RunoutParams, scenario_workers
 from hazardmap.workflow import Scenario, Workflow
 
 log = logging.getLogger("hazardmap.pipeline")
@@ -113,7 +113,7 @@ def estimate_run_memory(
     all_layers = wf.output.layers == "all"
     per_cell = BYTES_PER_CELL_BASE + BYTES_PER_WIND_SETTING * len(winds)
     per_cell += sum(_scenario_bytes(s, all_layers, bool(wf.uncertainty)) for s in wf.scenarios)
-    per_cell += runout_bytes_per_cell(wf, shape[0] * shape[1])  # issue 16
+    per_cell += runout_bytes_per_cell(wf)  # issue 16
     longest = max((k[1] for k in winds), default=0.0)
     halo = max(1, int(np.ceil(longest / cell_m)))
     est = RunMemory(shape[0] * shape[1], per_cell, halo)
@@ -123,25 +123,42 @@ def estimate_run_memory(
     return RunMemory(est.cells, per_cell, halo, streamed=True)
 
 
-def runout_bytes_per_cell(wf: Workflow, cells: int | None = None) -> int:
+def runout_bytes_per_cell(wf: Workflow) -> int:
     """Issue 16: bytes per cell the runout adds (0 without ``[runout]``).
 
     Kept per scenario: the 5 runout layers (reach and exposure_class uint8, z_δ, travel
-    angle and zone float32: 14 B). Once per scenario being routed on the whole grid (a
-    chunked run gathers it): the float64 DEM, zone and component labels, the whole-grid
-    results (~70 B), the kernel's inputs and result arrays (~100 B) and its output stack of
-    11 float64 per cell for each thread (88 B); in preview mode one stack, plus two int64
-    visit grids per thread (16 B: the paths routed ahead, ``kernels.runout_preview``).
-    Issue 13: on a grid of ``cells`` cells several scenarios may be routed side by side,
-    each on its share of the threads (:func:`hazardmap.fields.runout.scenario_workers`).
+    angle and zone float32: 14 B). Once, while one scenario is routed on the whole grid (a
+    chunked run gathers it): :func:`_routing_bytes_per_cell`.
     """
     if wf.runout is None:
         return 0
-    layers_b, work_b, stack_b, visit_b = 14, 170, 88, 16
-    workers = 1 if cells is None else scenario_workers(wf.runout, len(wf.scenarios), cells)
-    n = wf.runout.shared(workers).n_threads
-    stacks_b = stack_b + visit_b * n if wf.runout.preview_mode else stack_b * n
-    return layers_b * len(wf.scenarios) + workers * (work_b + stacks_b)
+    return 14 * len(wf.scenarios) + _routing_bytes_per_cell(wf.runout)
+
+
+def _routing_bytes_per_cell(params: RunoutParams) -> int:
+    """The working memory of one scenario being routed: the float64 DEM, zone and component
+    labels, the whole-grid results (~70 B), the kernel's inputs and result arrays (~100 B)
+    and its output stack of 11 float64 per cell for each thread (88 B); in preview mode one
+    stack, plus two int64 visit grids per thread (16 B: the paths routed ahead,
+    ``kernels.runout_preview``)."""
+    work_b, stack_b, visit_b = 170, 88, 16
+    n = params.n_threads
+    return work_b + (stack_b + visit_b * n if params.preview_mode else stack_b * n)
+
+
+def runout_scenarios(wf: Workflow, shape: tuple[int, int], cell_m: float) -> int:
+    """Issue 13: how many scenarios a run routes side by side: at most
+    :func:`hazardmap.fields.runout.scenario_workers`, and only as many as the memory budget
+    holds beside the run's estimate, which counts one (each more: its routing memory, on
+    its share of the threads). 1 without ``[runout]``."""
+    if wf.runout is None:
+        return 1
+    cells = shape[0] * shape[1]
+    most = scenario_workers(wf.runout, len(wf.scenarios), cells)
+    need = estimate_run_memory(wf, shape, cell_m).in_memory_gib
+    room = memory_budget_gib(wf.output.memory_gb) - need
+    each = cells * _routing_bytes_per_cell(wf.runout.shared(most)) / 2**30
+    return max(1, min(most, 1 + int(room / each)))
 
 
 def _fitting_block(est: RunMemory, budget: float) -> int:

@@ -2,12 +2,22 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
+
+import pytest
 
 from hazardmap.fields.runout import SIDE_BY_SIDE_CELLS
 from hazardmap.kernels.runout import available_threads
-from hazardmap.pipeline import estimate_run_memory, runout_bytes_per_cell
+from hazardmap.pipeline import (
+    estimate_run_memory,
+    map_workflow,
+    runout_bytes_per_cell,
+    runout_scenarios,
+)
 from hazardmap.workflow import load_workflow
 
 WF = """
@@ -61,17 +71,45 @@ def test_memory__preview_mode_one_stack_and_a_visit_grid_per_thread(
     assert runout_bytes_per_cell(two) - runout_bytes_per_cell(one) == 16
 
 
-def test_memory__scenarios_routed_side_by_side_each_hold_their_work_arrays(
+def test_runout_scenarios__side_by_side_as_far_as_the_budget_holds(
     write_workflow: Callable[..., Path],
 ) -> None:
-    """Issue 13: on a small grid the two scenarios are routed side by side, one thread each:
-    two sets of work arrays and stacks; a grid over SIDE_BY_SIDE_CELLS routes one at a time."""
+    """Issue 13: the estimate counts one scenario being routed; a run routes more side by
+    side only while the budget holds each one's routing memory (258 B/cell on one thread)."""
     two = load_workflow(write_workflow(WF + "[runout]\nthreads = 2\n", "two.toml"))
+    shape = (300, 400)
+    need = estimate_run_memory(two, shape, 5.0).in_memory_gib
+    each = 300 * 400 * (170 + 88) / 2**30
+    assert runout_scenarios(two, shape, 5.0) == 2  # the default budget: a share of the RAM
+    roomy = replace(two, output=replace(two.output, memory_gb=need + 1.01 * each))
+    tight = replace(two, output=replace(two.output, memory_gb=need + 0.99 * each))
+    assert runout_scenarios(roomy, shape, 5.0) == 2
+    assert runout_scenarios(tight, shape, 5.0) == 1
+    side = int(SIDE_BY_SIDE_CELLS**0.5) + 1
+    assert runout_scenarios(two, (side, side), 5.0) == 1  # a large grid: one at a time
     one = load_workflow(write_workflow(WF + "[runout]\nthreads = 1\n", "one.toml"))
-    small, large = 300 * 400, SIDE_BY_SIDE_CELLS + 1
-    assert runout_bytes_per_cell(two, small) == 2 * 14 + 2 * (170 + 88)
-    assert runout_bytes_per_cell(two, large) == runout_bytes_per_cell(two)
-    assert runout_bytes_per_cell(one, small) == runout_bytes_per_cell(one)
-    with_two = estimate_run_memory(two, (300, 400), 5.0)
-    plain = estimate_run_memory(load_workflow(write_workflow(WF, "plain.toml")), (300, 400), 5.0)
-    assert with_two.bytes_per_cell - plain.bytes_per_cell == 2 * 14 + 2 * (170 + 88)
+    assert runout_scenarios(one, shape, 5.0) == 1
+    assert runout_scenarios(load_workflow(write_workflow(WF, "plain.toml")), shape, 5.0) == 1
+
+
+def test_map_workflow__routes_side_by_side_only_within_the_budget(
+    write_workflow: Callable[..., Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import hazardmap.mapping.core as core
+
+    seen: list[str] = []
+    routed = core.runout_dataset
+
+    def spy(*args: Any) -> Any:
+        seen.append(threading.current_thread().name)
+        return routed(*args)
+
+    monkeypatch.setattr(core, "runout_dataset", spy)
+    two = load_workflow(write_workflow(WF + "[runout]\nthreads = 2\n", "two.toml"))
+    map_workflow(two)
+    assert len(seen) == 2 and all(name.startswith("runout") for name in seen)
+    seen.clear()
+    need = estimate_run_memory(two, (30, 40), 10.0).in_memory_gib
+    tight = replace(two, output=replace(two.output, memory_gb=need * 1.001))
+    map_workflow(tight)
+    assert seen == ["MainThread", "MainThread"]

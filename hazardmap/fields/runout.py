@@ -48,10 +48,10 @@ from hazardmap.kernels.classification import HazardClass
 #: grid-wide window).
 MAX_GATHERED_CELLS = 8192 * 8192
 
-#: Issue 13: largest grid whose scenarios are routed side by side (:func:`scenario_workers`).
-#: Each routing holds ~300 B/cell of working memory (:func:`hazardmap.run_memory.
-#: runout_bytes_per_cell`): at most ~0.3 GiB per scenario in flight.
-SIDE_BY_SIDE_CELLS = 2**20
+#: Issue 13: largest grid whose scenarios are routed side by side (:func:`scenario_workers`):
+#: 2048², where each scenario in flight holds up to ~1.1 GiB of working memory (a run
+#: routes only as many side by side as its budget holds: ``run_memory.runout_scenarios``).
+SIDE_BY_SIDE_CELLS = 2**22
 
 F64 = npt.NDArray[np.float64]
 I32 = npt.NDArray[np.int32]
@@ -113,17 +113,22 @@ class RunoutParams:
         return replace(self, threads=max(1, self.n_threads // max(workers, 1)))
 
 
-def scenario_workers(params: RunoutParams, scenarios: int, cells: int) -> int:
+def scenario_workers(
+    params: RunoutParams, scenarios: int, cells: int, most: int | None = None
+) -> int:
     """Issue 13: how many scenarios' runouts are routed side by side, each on its share of
-    :attr:`RunoutParams.n_threads` (:meth:`RunoutParams.shared`).
+    :attr:`RunoutParams.n_threads` (:meth:`RunoutParams.shared`); at most ``most``.
 
     The scenarios are independent, and a scenario's own threads share little in preview
-    mode (the demo's 5 scenarios: 1.11-1.14 s on 2 threads against 1.16-1.24 s on one). Only
-    grids up to :data:`SIDE_BY_SIDE_CELLS`, so that the extra working memory stays small.
+    mode (the demo's 5 scenarios: 1.11-1.14 s on 2 threads against 1.16-1.24 s on one; 3
+    scenarios on 2048² cells of the benchmark DEM 13.6 s against 8.9-9.2 s side by side).
+    Only grids up to :data:`SIDE_BY_SIDE_CELLS`: each scenario in flight holds its own
+    working memory.
     """
     if cells > SIDE_BY_SIDE_CELLS:
         return 1
-    return max(1, min(scenarios, params.n_threads))
+    workers = max(1, min(scenarios, params.n_threads))
+    return workers if most is None else max(1, min(workers, most))
 
 
 def label_components(mask: Bool, connectivity: kconn.Connectivity) -> I32:

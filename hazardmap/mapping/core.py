@@ -109,6 +109,9 @@ class _Run:
     #: until :func:`kfused.classes_into` overwrites them cell by cell (2 B/cell fewer pages)
     single: bool = False
     stacks: dict[str, npt.NDArray[Any]] = field(default_factory=dict)
+    #: issue 13: at most this many scenarios routed side by side (None: no bound but
+    #: :func:`scenario_workers`; the pipeline passes what its memory budget holds)
+    runout_scenarios: int | None = None
 
 
 def _extent_layers(
@@ -265,7 +268,7 @@ def _with_runouts(run: _Run, scenarios: list[xr.Dataset]) -> list[xr.Dataset]:
     runout's threads shared among them (the same layers)."""
     if run.runout is None:
         return scenarios
-    workers = scenario_workers(run.runout, len(scenarios), run.dem.size)
+    workers = scenario_workers(run.runout, len(scenarios), run.dem.size, run.runout_scenarios)
     params = run.runout.shared(workers)
 
     def with_runout(ds: xr.Dataset) -> xr.Dataset:
@@ -301,6 +304,7 @@ def map_hazard(
     forest: fext.ForestInput | None = None,
     roughness: fext.RoughnessParams | None = None,
     runout: RunoutParams | None = None,
+    runout_scenarios: int | None = None,
 ) -> xr.Dataset:
     """Map slab-avalanche triggering hazard for one DEM and several depth scenarios.
 
@@ -320,6 +324,8 @@ def map_hazard(
             roughness every scenario gets ``weak_layer_extent``; with none, nothing changes.
         runout: Flow-Py runout parameters (issue 16); when given, every scenario also gets
             the runout layers and ``exposure_class`` (:mod:`hazardmap.fields.runout`).
+        runout_scenarios: at most this many scenarios routed side by side (issue 13; None:
+            :func:`~hazardmap.fields.runout.scenario_workers` alone decides).
 
     A dask-backed DEM (``dem.chunk(...)``) gives a lazy Dataset computed block by block.
 
@@ -336,6 +342,7 @@ def map_hazard(
     run = _make_run(
         dem, inputs, density_kg_m3, tau_star_pa, connectivity, layers, forest, roughness, runout
     )
+    run = replace(run, runout_scenarios=runout_scenarios)  # issue 13
     per_scenario = _with_runouts(run, _every_scenario(inputs, run))
     scen = _stack_scenarios(per_scenario, inputs, density_kg_m3, tau_star_pa, run.stacks)
     terrain = run.terrain if forest is None else run.terrain.assign(forest_cover=forest.layer())

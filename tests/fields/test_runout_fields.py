@@ -214,6 +214,8 @@ def test_scenario_workers__threads_shared_on_small_grids_only() -> None:
     assert scenario_workers(four, 3, 100) == 3  # no more workers than scenarios
     assert scenario_workers(four, 5, SIDE_BY_SIDE_CELLS + 1) == 1  # large: one at a time
     assert scenario_workers(RunoutParams(threads=1), 5, 100) == 1
+    assert scenario_workers(four, 5, 100, most=2) == 2  # the budget's bound (pipeline)
+    assert scenario_workers(four, 5, 100, most=0) == 1
     assert four.shared(3).threads == 1 and four.shared(2).threads == 2
     assert four.shared(1) == four
 
