@@ -96,8 +96,6 @@ def _finer_cell_m(res: tuple[float, float], geographic: bool) -> float:
 
 def _runout_scenarios(wf: Workflow, dem: xr.DataArray) -> int:
     """Issue 13: the scenarios the run may route side by side (:func:`runout_scenarios`)."""
-    if wf.runout is None:
-        return 1
     cell_m = _finer_cell_m(dem.rio.resolution(), grid_crs(dem).is_geographic)
     return runout_scenarios(wf, (dem.shape[0], dem.shape[1]), cell_m)
 

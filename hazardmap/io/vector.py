@@ -119,7 +119,7 @@ def zone_polygons(labels: npt.NDArray[np.int32], transform: Affine) -> npt.NDArr
     rings = [ring for of in traced.values() for ring in of]
     owner = [k for k, of in traced.items() for _ in of]
     lengths = np.array([len(r) for r in rings])
-    xy = np.array([xy for ring in rings for xy in ring], dtype=np.float64)
+    xy = np.array([point for ring in rings for point in ring], dtype=np.float64)
     ring = shapely.linearrings(xy, indices=np.repeat(np.arange(len(rings)), lengths))
     order = np.argsort(owner, kind="stable")  # by polygon, each one's shell still first
     present, index = np.unique(np.asarray(owner)[order], return_inverse=True)

@@ -109,9 +109,6 @@ class _Run:
     #: until :func:`kfused.classes_into` overwrites them cell by cell (2 B/cell fewer pages)
     single: bool = False
     stacks: dict[str, npt.NDArray[Any]] = field(default_factory=dict)
-    #: issue 13: at most this many scenarios routed side by side (None: no bound but
-    #: :func:`scenario_workers`; the pipeline passes what its memory budget holds)
-    runout_scenarios: int | None = None
 
 
 def _extent_layers(
@@ -262,13 +259,13 @@ def _every_scenario(inputs: Mapping[str, ScenarioInput], run: _Run) -> list[xr.D
     return [_scenario_layers(name, inp, run, k) for k, (name, inp) in enumerate(items)]
 
 
-def _with_runouts(run: _Run, scenarios: list[xr.Dataset]) -> list[xr.Dataset]:
+def _with_runouts(run: _Run, scenarios: list[xr.Dataset], most: int | None) -> list[xr.Dataset]:
     """Issue 16: each scenario with its runout layers (after its scenario layers). Issue
-    13: the scenarios are routed side by side where :func:`scenario_workers` allows, the
-    runout's threads shared among them (the same layers)."""
+    13: the scenarios are routed side by side where :func:`scenario_workers` allows (at
+    most ``most``), the runout's threads shared among them (the same layers)."""
     if run.runout is None:
         return scenarios
-    workers = scenario_workers(run.runout, len(scenarios), run.dem.size, run.runout_scenarios)
+    workers = scenario_workers(run.runout, len(scenarios), run.dem.size, most)
     params = run.runout.shared(workers)
 
     def with_runout(ds: xr.Dataset) -> xr.Dataset:
@@ -342,8 +339,7 @@ def map_hazard(
     run = _make_run(
         dem, inputs, density_kg_m3, tau_star_pa, connectivity, layers, forest, roughness, runout
     )
-    run = replace(run, runout_scenarios=runout_scenarios)  # issue 13
-    per_scenario = _with_runouts(run, _every_scenario(inputs, run))
+    per_scenario = _with_runouts(run, _every_scenario(inputs, run), runout_scenarios)
     scen = _stack_scenarios(per_scenario, inputs, density_kg_m3, tau_star_pa, run.stacks)
     terrain = run.terrain if forest is None else run.terrain.assign(forest_cover=forest.layer())
     ds = xr.merge(
