@@ -22,7 +22,6 @@ from PIL import Image
 from hazardmap.fields.layers import CLASS_ALPHA, CLASS_COLOURS
 from hazardmap.io.quicklook import (
     MAP_CLASSES,
-    PNG_COMPRESS_LEVEL,
     RATIO_ALPHA,
     blend_over,
     class_rgba,
@@ -122,15 +121,22 @@ def test_blend_over_is_porter_duff() -> None:
     assert class_rgba(np.array([[255]], dtype=np.uint8))[0, 0, 3] == 0.0  # nodata transparent
 
 
-def test_save_png_keeps_metadata_at_the_faster_level(tmp_path: Path) -> None:
-    fig = Figure(figsize=(2, 2), dpi=50)
+def test_save_png_is_savefig_png(tmp_path: Path) -> None:
+    """The same pixels, text chunks and resolution as matplotlib's own PNG (Pillow's)."""
+    fig = Figure(figsize=(2.3, 1.7), dpi=50)
     FigureCanvasAgg(fig)
     ax = fig.add_axes((0, 0, 1, 1))
     shade, hazard = _grid()
     draw_classes(ax, shade, hazard, EXTENT)
-    path = tmp_path / "map.png"
-    save_png(fig, path, {"Title": "hs40: hazard classes"})
-    with Image.open(path) as im:
-        assert im.text["Title"] == "hs40: hazard classes"  # type: ignore[attr-defined]
-    assert 1 <= PNG_COMPRESS_LEVEL < 6
-    assert imread(path).shape[:2] == (100, 100)
+    fig.suptitle("τ/τ* ≥ 1, 30 °")  # not Latin-1: an iTXt chunk
+    meta = {"Title": "hs40: hazard classes", "Description": "ρ 300 kg m⁻³", "Source": "DEM"}
+    ours, theirs = tmp_path / "ours.png", tmp_path / "theirs.png"
+    save_png(fig, ours, meta)
+    fig.savefig(theirs, format="png", metadata=meta)
+    with Image.open(ours) as a, Image.open(theirs) as b:
+        assert (a.mode, a.size) == (b.mode, b.size) == ("RGBA", (115, 85))
+        assert a.text == b.text  # type: ignore[attr-defined]
+        assert a.text["Title"] == "hs40: hazard classes"  # type: ignore[attr-defined]
+        assert a.info["dpi"] == b.info["dpi"]
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    np.testing.assert_array_equal(imread(ours), imread(theirs))
