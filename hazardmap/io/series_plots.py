@@ -12,6 +12,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from hazardmap.fields.layers import CLASS_COLOURS, HAZARD_CLASS_LABELS
+from hazardmap.io.quicklook import save_png
 from hazardmap.kernels.classification import FLAG_MEANINGS, HazardClass
 
 #: Classes drawn (the summary's ``area_m2`` keys), stacked from the most dangerous down.
@@ -59,4 +60,4 @@ def series_area_plot(
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", fontsize=8)
     fig.autofmt_xdate()
-    fig.savefig(path)
+    save_png(fig, path)

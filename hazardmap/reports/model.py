@@ -169,8 +169,10 @@ def _new_figure() -> Figure:
 
 def _save(fig: Figure, path: Path, overwrite: bool) -> None:
     """Write a figure as PNG atomically (:func:`hazardmap.io.atomic.atomic_file`)."""
+    from hazardmap.io.quicklook import save_png
+
     with atomic_file(path, overwrite=overwrite) as tmp:
-        fig.savefig(tmp, format="png")
+        save_png(fig, tmp)
 
 
 def figure_psi() -> Figure:
