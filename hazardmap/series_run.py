@@ -23,7 +23,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import dask.array as dsa
 import h5py
 import numpy as np
 import numpy.typing as npt
@@ -37,7 +36,7 @@ from hazardmap.fields.layers import ALL_LAYERS, STANDARD_LAYERS
 from hazardmap.fields.season import SeasonProducts
 from hazardmap.io import hdf5_chunks
 from hazardmap.io.depth import depth_array
-from hazardmap.io.netcdf import open_read_once, write_structure
+from hazardmap.io.netcdf import open_read_once, placeholder, write_structure
 from hazardmap.io.series import DepthSeries, SeriesSelection, open_depth_series
 from hazardmap.mapping import ScenarioInput, StepMapper, georeference
 from hazardmap.workflow import Scenario, Workflow
@@ -280,7 +279,7 @@ class _StepsFile:
             elif v.dims == ("scenario", "y", "x"):
                 self.grids.append(key)
                 shape = (n, *v.shape[1:])
-                empty = dsa.empty(shape, dtype=v.dtype, chunks=(1, *v.shape[1:]))
+                empty = placeholder(shape, v.dtype, (1, *v.shape[1:]))
                 shell[key] = (v.dims, empty, dict(v.attrs))
                 chunks = (1, min(self.block, v.shape[1]), min(self.block, v.shape[2]))
                 encoding[key] = {**STEPS_CODEC, "chunksizes": chunks}

@@ -30,7 +30,6 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
-import dask.array as dsa
 import numpy as np
 import numpy.typing as npt
 import xarray as xr
@@ -193,7 +192,7 @@ def template(
         elif "y" in var.dims:
             shape = tuple(dem.sizes.get(d, n) for d, n in zip(var.dims, var.shape, strict=True))
             chunks = tuple(1 if d == "scenario" else -1 for d in var.dims)
-            data = dsa.empty(shape, var.dtype, chunks=chunks)
+            data = nc_writer.placeholder(shape, var.dtype, chunks)
             var = xr.Variable(var.dims, data, var.attrs, var.encoding)
         variables[str(name)] = var
     coords = [str(n) for n in small.coords]

@@ -11,6 +11,7 @@ them label variables, CF §6.1; the checker only skips its monotonicity test on 
 from __future__ import annotations
 
 import os
+import uuid
 from collections.abc import Sequence
 from contextlib import nullcontext
 from datetime import UTC, datetime
@@ -168,6 +169,15 @@ def write_netcdf(ds: xr.Dataset, path: Path, codec: str = "zlib") -> None:
         _write_netcdf_blocks(out, path, lazy, direct=codec == "zlib", by_step="time" in out.dims)
 
 
+def placeholder(shape: tuple[int, ...], dtype: Any, chunks: tuple[int, ...]) -> dsa.Array:
+    """A lazy array standing for data written later, never computed (:func:`write_structure`).
+    Issue 13: named, so dask does not hash its arguments (tokenize: ~0.5 ms a call, more for
+    a process's first, whose cloudpickle scans the loaded modules)."""
+    name = f"placeholder-{uuid.uuid4().hex}"
+    empty: dsa.Array = dsa.empty(shape, dtype=dtype, chunks=chunks, name=name)
+    return empty
+
+
 def write_structure(
     out: xr.Dataset, encoding: dict[str, dict[str, Any]], path: Path, deferred: Sequence[str] = ()
 ) -> None:
@@ -177,7 +187,7 @@ def write_structure(
     for name in deferred:
         da = out[name]
         if not is_lazy(da):
-            shell[name] = da.copy(data=dsa.empty(da.shape, dtype=da.dtype, chunks=da.shape))
+            shell[name] = da.copy(data=placeholder(da.shape, da.dtype, da.shape))
     # xarray's own steps of to_netcdf: the numpy variables are written, the placeholders'
     # writes are kept by a writer never synced (never computed); then the file is closed
     # (session 11: to_netcdf(compute=False) kept it open in a reference cycle, which took a

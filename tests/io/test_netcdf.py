@@ -41,3 +41,18 @@ def test_open_result__classes_uint8_crs_and_values_back(
     np.testing.assert_array_equal(back["hazard_class"].values, ds["hazard_class"].values)
     np.testing.assert_array_equal(back["slope"].values, ds["slope"].values)
     assert back.rio.crs == ds.rio.crs
+
+
+def test_placeholder__named_without_hashing(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 13: a structure placeholder is a named lazy array; dask does not tokenize it."""
+    import dask.array.wrap
+
+    from hazardmap.io.netcdf import placeholder
+
+    def no_tokenize(*args: object, **kwargs: object) -> str:
+        raise AssertionError("tokenized")
+
+    monkeypatch.setattr(dask.array.wrap, "tokenize", no_tokenize)
+    a, b = placeholder((2, 3), np.float32, (2, 3)), placeholder((2, 3), np.float32, (1, 3))
+    assert a.name.startswith("placeholder-") and a.name != b.name
+    assert (a.shape, a.dtype, b.chunks) == ((2, 3), np.float32, ((1, 1), (3,)))
