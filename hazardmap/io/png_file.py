@@ -4,8 +4,8 @@ matplotlib's ``savefig`` hands its pixels to Pillow. Pillow, like libpng, tries 
 PNG filters on every row, keeps the one with the smallest sum, and deflates with zlib: a
 910 × 1212 quicklook took ~64 ms at level 1 (libpng through imagecodecs: ~23-40 ms). The
 same pixels with the Sub filter on every row and ISA-L's deflate (``isal``, the NetCDF
-writer's codec) take ~6 ms, for ~2 % more bytes. The file is a plain PNG (8-bit RGBA, one
-IDAT chunk) with Pillow's text and pHYs chunks: every reader decodes the same pixels.
+writer's codec) take ~6 ms, for ~2 % more bytes. The file is a plain PNG (8-bit RGBA) with
+Pillow's text and pHYs chunks: every reader decodes the same pixels.
 """
 
 from __future__ import annotations
@@ -24,6 +24,9 @@ RGBA = 6  #: IHDR colour type of 8-bit RGBA
 SUB = 1  #: filter type: each byte minus the byte of the pixel to its left
 DEFLATE_LEVEL = 1  #: ISA-L level (0-3): ~6 ms a quicklook, ~2 % more bytes than Pillow's 1
 METRES_PER_INCH = 0.0254
+#: Largest IDAT chunk written (a chunk's length must stay below 2³¹ bytes): longer image
+#: data goes into consecutive IDAT chunks, as the PNG standard allows.
+IDAT_BYTES = 2**30
 
 
 def chunk(kind: bytes, data: bytes) -> bytes:
@@ -61,12 +64,13 @@ def png_bytes(rgba: npt.NDArray[np.uint8], dpi: float, text: Text | None = None)
         raise ValueError(f"expected (rows, columns, 4) uint8 pixels, got {rgba.dtype} {rgba.shape}")
     height, width = rgba.shape[:2]
     per_metre = int(dpi / METRES_PER_INCH + 0.5)  # Pillow's rounding
+    data = isal_zlib.compress(sub_filtered(rgba).data, DEFLATE_LEVEL)
     parts = [
         SIGNATURE,
         chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, RGBA, 0, 0, 0)),
         chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1)),
         *(text_chunk(k, v) for k, v in (text or {}).items() if v is not None),
-        chunk(b"IDAT", isal_zlib.compress(sub_filtered(rgba).data, DEFLATE_LEVEL)),
+        *(chunk(b"IDAT", data[i : i + IDAT_BYTES]) for i in range(0, len(data), IDAT_BYTES)),
         chunk(b"IEND", b""),
     ]
     return b"".join(parts)

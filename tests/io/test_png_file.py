@@ -12,6 +12,7 @@ import rasterio
 from PIL import Image
 from rasterio.errors import NotGeoreferencedWarning
 
+from hazardmap.io import png_file
 from hazardmap.io.png_file import SIGNATURE, png_bytes, sub_filtered, write_png
 
 
@@ -55,6 +56,18 @@ def test_file_structure() -> None:
     assert kinds == [b"IHDR", b"pHYs", b"tEXt", b"IDAT", b"IEND"]
     ihdr = dict(_chunks(data))[b"IHDR"]
     assert struct.unpack(">IIBBBBB", ihdr) == (3, 4, 8, 6, 0, 0, 0)
+
+
+def test_long_image_data_in_several_idat_chunks(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(png_file, "IDAT_BYTES", 1000)
+    rgba = _pixels(60, 70)
+    data = png_bytes(rgba, 96.0)
+    assert [k for k, _ in _chunks(data)].count(b"IDAT") > 2
+    (tmp_path / "b.png").write_bytes(data)
+    with Image.open(tmp_path / "b.png") as im:
+        np.testing.assert_array_equal(np.asarray(im), rgba)
 
 
 def test_sub_filter_inverts_to_the_pixels() -> None:
