@@ -189,12 +189,20 @@ def shade_rgba(shade: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]:
 def blend_over(
     base: npt.NDArray[np.float32], over: npt.NDArray[np.float32]
 ) -> npt.NDArray[np.float32]:
-    """Porter–Duff "over" of two straight-alpha RGBA images in [0, 1], (y, x, 4)."""
-    a_o = over[..., 3:]
-    a_b = base[..., 3:] * (1.0 - a_o)
-    alpha = a_o + a_b
-    rgb = (over[..., :3] * a_o + base[..., :3] * a_b) / np.where(alpha > 0, alpha, 1.0)
-    return np.concatenate([rgb, alpha], axis=-1).astype(np.float32)
+    """Porter–Duff "over" of two straight-alpha RGBA images in [0, 1], (y, x, 4).
+
+    Issue 13: channel by channel into the result (the same float32 operations in the same
+    order as the whole-array expression, so the same bits; ~2× faster, no concatenation)."""
+    out = np.empty(np.broadcast_shapes(base.shape, over.shape), np.float32)
+    a_o = over[..., 3]
+    a_b = base[..., 3] * (1.0 - a_o)
+    alpha = np.add(a_o, a_b, out=out[..., 3])
+    divisor = np.where(alpha > 0, alpha, np.float32(1.0))
+    for c in range(3):
+        colour = over[..., c] * a_o
+        colour += base[..., c] * a_b
+        np.divide(colour, divisor, out=out[..., c])
+    return out
 
 
 def class_rgba(

@@ -121,6 +121,21 @@ def test_blend_over_is_porter_duff() -> None:
     assert class_rgba(np.array([[255]], dtype=np.uint8))[0, 0, 3] == 0.0  # nodata transparent
 
 
+def test_blend_over_has_the_bits_of_the_whole_array_expression() -> None:
+    rng = np.random.default_rng(11)
+    base = rng.random((37, 41, 4), dtype=np.float32)
+    base[..., 3] = (base[..., 3] > 0.3).astype(np.float32)
+    over = rng.random((37, 41, 4), dtype=np.float32)
+    over[:5, :, 3] = 0.0
+    base[:5, :7, 3] = 0.0  # nothing over nothing: alpha 0
+    a_o = over[..., 3:]
+    a_b = base[..., 3:] * (1.0 - a_o)
+    alpha = a_o + a_b
+    rgb = (over[..., :3] * a_o + base[..., :3] * a_b) / np.where(alpha > 0, alpha, 1.0)
+    expected = np.concatenate([rgb, alpha], axis=-1).astype(np.float32)
+    assert blend_over(base, over).tobytes() == expected.tobytes()
+
+
 def test_save_png_is_savefig_png(tmp_path: Path) -> None:
     """The same pixels, text chunks and resolution as matplotlib's own PNG (Pillow's)."""
     fig = Figure(figsize=(2.3, 1.7), dpi=50)
