@@ -177,10 +177,14 @@ def console_main() -> NoReturn:
     for the current scheduler, and dask imports distributed to look for a client (0.3 s,
     holding the GIL in a writer thread), which a process that never connects has not. And
     cffi (session 11): numba's first compiled call imports it, and its C parser pycparser
-    (0.12 s), to type cffi functions, which no kernel here calls.
+    (0.12 s), to type cffi functions, which no kernel here calls. And OpenBLAS runs one
+    thread (session 12; ``OPENBLAS_NUM_THREADS`` set by the user wins): no kernel here calls
+    a BLAS routine worth threads, while numpy's and scipy's OpenBLAS each start a worker
+    per core when loaded, which spins before it sleeps (~0.3 s of the demo's CPU).
     """
     sys.modules.setdefault("boto3", None)  # type: ignore[arg-type]
     sys.modules.setdefault("cffi", None)  # type: ignore[arg-type]
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy loads OpenBLAS
     if not any(_names_scheduler(arg) for arg in sys.argv[1:]):
         sys.modules.setdefault("distributed", None)  # type: ignore[arg-type]
     code = main()

@@ -16,7 +16,7 @@ REPO = Path(__file__).resolve().parents[2]
 #: running past the end of the run (it waits for the committed output, then 1 s more);
 #: argv[3:]: the hazardmap command line.
 SCRIPT = """
-import atexit, sys, threading, time
+import atexit, os, sys, threading, time
 from pathlib import Path
 marker, mode, argv = Path(sys.argv[1]), sys.argv[2], sys.argv[3:]
 atexit.register(lambda: marker.write_text("exit handler ran"))
@@ -35,6 +35,9 @@ atexit.register(
         f"{'cffi' in sys.modules} {sys.modules.get('cffi') is None} {'pycparser' in sys.modules}"
     )
 )
+atexit.register(
+    lambda: marker.with_suffix(".blas").write_text(os.environ.get("OPENBLAS_NUM_THREADS", "-"))
+)
 if mode == "thread":
     def late() -> None:
         done = marker.parent / "out" / "hazard.nc"
@@ -51,9 +54,14 @@ console_main()
 """
 
 
-def _run(tmp_path: Path, mode: str, *argv: str) -> subprocess.CompletedProcess[str]:
+def _run(
+    tmp_path: Path, mode: str, *argv: str, blas: str | None = None
+) -> subprocess.CompletedProcess[str]:
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     env.pop("COVERAGE_PROCESS_START", None)
+    env.pop("OPENBLAS_NUM_THREADS", None)
+    if blas is not None:
+        env["OPENBLAS_NUM_THREADS"] = blas
     marker = tmp_path / "marker.txt"
     cmd = [sys.executable, "-c", SCRIPT, str(marker), mode, *argv]
     return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
@@ -79,6 +87,13 @@ def test_a_run_exits_quickly_with_its_output_and_exit_handlers(tmp_path: Path) -
     assert (tmp_path / "marker.distributed").read_text() == "True True"
     # numba's cffi support kept out: no C parser imported (the run's kernels ran)
     assert (tmp_path / "marker.cffi").read_text() == "True True False"
+    assert (tmp_path / "marker.blas").read_text() == "1"  # OpenBLAS: one thread, no spinning
+
+
+def test_a_user_set_openblas_thread_count_is_kept(tmp_path: Path) -> None:
+    p = _run(tmp_path, "plain", "run", str(_workflow(tmp_path)), blas="2")
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "marker.blas").read_text() == "2"
 
 
 def test_names_scheduler__the_option_and_its_abbreviations_only() -> None:
