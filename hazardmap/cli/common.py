@@ -1,8 +1,12 @@
-"""Helpers shared by the commands: the options accepted before and after the subcommand."""
+"""Helpers shared by the commands: the options accepted before and after the subcommand,
+and the numerical stack's import."""
 
 from __future__ import annotations
 
 import argparse
+import gc
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 
 def global_options(default: object) -> argparse.ArgumentParser:
@@ -40,3 +44,23 @@ def say(args: argparse.Namespace, text: str) -> None:
     """Print a result line unless ``-q`` was given."""
     if not args.quiet:
         print(text)
+
+
+@contextmanager
+def frozen_imports() -> Iterator[None]:
+    """Import the numerical stack inside this block without the cyclic garbage collector,
+    then freeze everything imported (``gc.freeze``: later collections skip it).
+
+    Issue 13, session 12: the collector ran ~0.15 s of the ~1 s the run command's imports
+    take, and every full collection after them walked their ~300 000 objects (~50 ms
+    each); the cycles the imports leave behind hold ~2 MB. For the commands only, never
+    for ``import hazardmap`` in someone else's program.
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()
+        if enabled:
+            gc.enable()

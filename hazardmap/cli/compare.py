@@ -8,12 +8,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hazardmap.cli.common import say
+from hazardmap.cli.common import frozen_imports, say
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """Write the change layer and statistics of one pair; print where."""
-    from hazardmap.results import compare_result
+    with frozen_imports():
+        from hazardmap.results import compare_result
 
     out = compare_result(args.result, args.base, args.against, args.out, args.overwrite)
     say(args, f"comparison written to {out}")

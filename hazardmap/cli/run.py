@@ -6,7 +6,7 @@ import argparse
 import logging
 from pathlib import Path
 
-from hazardmap.cli.common import say
+from hazardmap.cli.common import frozen_imports, say
 from hazardmap.exceptions import WorkflowError
 
 log = logging.getLogger("hazardmap")
@@ -45,8 +45,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     """Run a workflow file and print the class areas per scenario."""
     from dataclasses import replace
 
-    from hazardmap.pipeline import run_workflow
-    from hazardmap.workflow import load_workflow
+    with frozen_imports():
+        from hazardmap.pipeline import run_workflow
+        from hazardmap.workflow import load_workflow
 
     chunks = _chunks(args)
     wf = load_workflow(args.workflow)
@@ -70,9 +71,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
     """Check a workflow and its inputs; print what it maps (the scenarios, or the time steps
     of a depth time series and their first/last time) and the DEM size as cols x rows (like
     gdalinfo)."""
-    from hazardmap.pipeline import check_formats, load_dem, scenario_inputs
-    from hazardmap.series_run import describe_steps
-    from hazardmap.workflow import load_workflow
+    with frozen_imports():
+        from hazardmap.pipeline import check_formats, load_dem, scenario_inputs
+        from hazardmap.series_run import describe_steps
+        from hazardmap.workflow import load_workflow
 
     wf = load_workflow(args.workflow)
     dem = load_dem(wf)

@@ -38,6 +38,12 @@ atexit.register(
 atexit.register(
     lambda: marker.with_suffix(".blas").write_text(os.environ.get("OPENBLAS_NUM_THREADS", "-"))
 )
+import gc
+atexit.register(
+    lambda: marker.with_suffix(".gc").write_text(
+        f"{gc.isenabled()} {gc.get_freeze_count() > 100000}"
+    )
+)
 if mode == "thread":
     def late() -> None:
         done = marker.parent / "out" / "hazard.nc"
@@ -88,6 +94,7 @@ def test_a_run_exits_quickly_with_its_output_and_exit_handlers(tmp_path: Path) -
     # numba's cffi support kept out: no C parser imported (the run's kernels ran)
     assert (tmp_path / "marker.cffi").read_text() == "True True False"
     assert (tmp_path / "marker.blas").read_text() == "1"  # OpenBLAS: one thread, no spinning
+    assert (tmp_path / "marker.gc").read_text() == "True True"  # the imports frozen, gc back on
 
 
 def test_a_user_set_openblas_thread_count_is_kept(tmp_path: Path) -> None:
@@ -127,3 +134,24 @@ def test_a_working_thread_gets_the_full_teardown(tmp_path: Path) -> None:
     assert p.returncode == 0, p.stderr
     assert (tmp_path / "marker.thread").read_text() == "thread finished"
     assert (tmp_path / "marker.txt").read_text() == "exit handler ran"
+
+
+def test_frozen_imports__collector_off_inside_then_frozen_and_restored() -> None:
+    import gc
+
+    from hazardmap.cli.common import frozen_imports
+
+    assert gc.isenabled()
+    try:
+        with frozen_imports():
+            assert not gc.isenabled()
+            kept = [object()]
+        assert gc.isenabled() and gc.get_freeze_count() > 0
+        gc.disable()
+        with frozen_imports():
+            pass
+        assert not gc.isenabled()  # the state before the block comes back
+    finally:
+        gc.enable()
+        gc.unfreeze()
+    assert kept
