@@ -107,9 +107,10 @@ def geotiff_jobs(ds: xr.Dataset, stage: Path, which: str = "standard") -> list[C
     layers = scenario_geotiff_layers(ds, which)
     groups += [_scenario_layers(ds, str(scen), stage, layers) for scen in ds["scenario"].values]
     stats = [[layer_statistics(da) for da, _ in group] for group in groups]
-    return [
-        partial(_write_group, group, group_stats, tags, grid, same if i > 0 else None)
+    return [  # session 12: a job per layer (a group per job left one thread alone at the end)
+        partial(_write_layer, da, path, layer_stats, tags, grid, same if i > 0 else None)
         for i, (group, group_stats) in enumerate(zip(groups, stats, strict=True))
+        for (da, path), layer_stats in zip(group, group_stats, strict=True)
     ]
 
 
@@ -148,22 +149,22 @@ def _scenario_layers(ds: xr.Dataset, scen: str, stage: Path, layers: list[str]) 
     return [(one[n], sdir / f"{n}.tif") for n in layers if not (no_wind and n in wind_only)]
 
 
-def _write_group(
-    group: Layers,
-    stats: list[dict[str, str]],
+def _write_layer(
+    da: xr.DataArray,
+    path: Path,
+    stats: dict[str, str],
     tags: dict[str, str],
     grid: RunGrid,
     same: SameLayers | None,
 ) -> None:
-    """Write a group of layers; with ``same``, copy those equal to one written before."""
-    for (da, path), layer_stats in zip(group, stats, strict=True):
-        earlier = same.earlier(da) if same is not None else None
-        if earlier is not None:
-            copy_geotiff(earlier, path)
-            continue
-        geotiff.write_geotiff(da, path, tags, grid, layer_stats)
-        if same is not None:
-            same.remember(da, path)
+    """Write one layer; with ``same``, copy it if it equals one written before."""
+    earlier = same.earlier(da) if same is not None else None
+    if earlier is not None:
+        copy_geotiff(earlier, path)
+        return
+    geotiff.write_geotiff(da, path, tags, grid, stats)
+    if same is not None:
+        same.remember(da, path)
 
 
 #: Largest side (pixels) of the maps drawn in PNGs; bigger grids are decimated.
