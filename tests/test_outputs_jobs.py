@@ -113,9 +113,10 @@ def test_queue_geotiffs__large_layers_one_at_a_time(
     (tmp_path / "b").mkdir()
     with ThreadPoolExecutor(max_workers=2) as pool:
         small = outputs._queue_geotiffs(pool, ds, tmp_path / "a", out)
-        assert len(small) == 4  # terrain and changes, then one job per scenario
         for future in small:
             future.result()
+    # session 12: one job per layer (terrain, changes, then each scenario's)
+    assert len(small) == len(list((tmp_path / "a").rglob("*.tif"))) > 4
     monkeypatch.setattr(outputs.geotiff, "SMALL_COG_CELLS", 10)
     with ThreadPoolExecutor(max_workers=2) as pool:
         large = outputs._queue_geotiffs(pool, ds, tmp_path / "b", out)
