@@ -242,8 +242,8 @@ def write_all(
     try:
         if "png" in steps and pictures is not None:
             pictures.draw(picture_parts(ds, stage, summary["scenarios"]))
-        _write_formats(ds, out, stage, summary, steps, pictures is None)
-        _write_project_and_tables(ds, out, stage, summary, steps)
+        views = _write_formats(ds, out, stage, summary, steps, pictures is None)
+        _write_project_and_tables(ds, out, stage, summary, steps, views)
         if "png" in steps and pictures is not None:  # the worker drew meanwhile
             log_progress("wrote png", pictures.wait())
     finally:
@@ -252,19 +252,24 @@ def write_all(
 
 
 def _write_project_and_tables(
-    ds: xr.Dataset, out: OutputConfig, stage: Path, summary: dict[str, Any], steps: Sequence[str]
+    ds: xr.Dataset,
+    out: OutputConfig,
+    stage: Path,
+    summary: dict[str, Any],
+    steps: Sequence[str],
+    views_written: bool = False,
 ) -> None:
-    """What is written from the other formats' files: band views, the QGIS project, the
-    tables and ``summary.json``."""
-    if "netcdf" in steps and "geotiff" not in steps:  # issue 14: bands named by scenario
-        views = {*scenario_geotiff_layers(ds, out.geotiff_layers), "change"}
+    """What is written from the other formats' files: band views (unless the NetCDF's
+    writer wrote them, ``views_written``), the QGIS project, the tables and
+    ``summary.json``."""
+    if "netcdf" in steps and not views_written:  # issue 14: bands named by scenario
         with step("wrote the band views"):
-            write_band_views(stage / "hazard.nc", views)
+            write_band_views(stage / "hazard.nc", band_view_layers(ds, out))
     if "geotiff" in steps:
         from hazardmap.io.qgis_project import write_run_project
 
         with step("wrote the QGIS project"):
-            write_run_project(ds, stage)
+            write_run_project(ds, stage, band_views=False)
     write_tables(summary, stage, ds.sizes.get("scenario", 0))
     write_json(summary, stage / "summary.json")
 
@@ -276,7 +281,8 @@ def _write_formats(
     summary: dict[str, Any],
     steps: Sequence[str],
     png_here: bool,
-) -> None:
+) -> bool:
+    """Write the formats; True if the NetCDF was written here, with its band views."""
     # Issue 13: two writer threads take, in this order, the NetCDF (HDF5 chunks deflated in
     # threads), the GeoTIFFs (GDAL) one scenario at a time, the hillshade, the zones and the
     # AvaFrame hand-off, while this thread draws the pictures (matplotlib, the longest
@@ -284,9 +290,11 @@ def _write_formats(
     # job.
     with ThreadPoolExecutor(max_workers=2, thread_name_prefix="writer") as pool:
         background: list[Future[None]] = []
-        if "netcdf" in steps and not (stage / "hazard.nc").exists():
+        netcdf = "netcdf" in steps and not (stage / "hazard.nc").exists()
+        if netcdf:
+            views = band_view_layers(ds, out)
             background.append(
-                pool.submit(_write_netcdf, ds, stage / "hazard.nc", out.netcdf_compression)
+                pool.submit(_write_netcdf, ds, stage / "hazard.nc", out.netcdf_compression, views)
             )
         queued = pool.submit(_queue_geotiffs, pool, ds, stage, out) if "geotiff" in steps else None
         if "geotiff" in steps:  # the base of hazardmap.qgs
@@ -300,6 +308,7 @@ def _write_formats(
             future.result()
         for scen, text in (avaframe.result() if avaframe else {}).items():  # issue 14
             summary["scenarios"].setdefault(scen, {})["avaframe"] = text
+    return netcdf
 
 
 def _timed_format(
@@ -333,9 +342,19 @@ def hillshade_strips(dem: xr.DataArray, sizes: CellSizes) -> npt.NDArray[np.floa
     return out
 
 
-def _write_netcdf(ds: xr.Dataset, path: Path, codec: str) -> None:
+def band_view_layers(ds: xr.Dataset, out: OutputConfig) -> set[str]:
+    """The NetCDF variables that get band views (issue 14): the layers a run writes as
+    GeoTIFFs, and the change layer."""
+    return {*scenario_geotiff_layers(ds, out.geotiff_layers), "change"}
+
+
+def _write_netcdf(ds: xr.Dataset, path: Path, codec: str, views: set[str] | None = None) -> None:
+    """The NetCDF, then the band views of ``views`` if given (session 12: in its writer
+    thread, while the other formats are written, not in the run's serial end)."""
     with step("wrote netcdf"):
         nc_writer.write_netcdf(ds, path, codec)
+    if views is not None:
+        write_band_views(path, views)
 
 
 def _write_format(

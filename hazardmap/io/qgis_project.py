@@ -386,6 +386,7 @@ def write_run_project(
     *,
     hillshade: Path | None = None,
     zones: Path | None = None,
+    band_views: bool = True,
 ) -> Path:
     """Write ``<out_dir>/hazardmap.qgs`` for a run's GeoTIFFs (as :func:`write_qgis_project`).
 
@@ -394,14 +395,15 @@ def write_run_project(
     "changes"; the ``terrain/`` GeoTIFFs listed below them. ``hillshade`` defaults to
     ``terrain/hillshade.tif`` and ``zones`` to ``zones.gpkg`` when they exist. Beside a
     ``hazard.nc``, the band views ``hazard_bands/<layer>.vrt`` of the layers written as
-    GeoTIFFs (bands named by scenario, :mod:`hazardmap.io.netcdf_bands`) are written too.
+    GeoTIFFs (bands named by scenario, :mod:`hazardmap.io.netcdf_bands`) are written too,
+    unless ``band_views`` is False (a run whose NetCDF writer wrote them).
     """
     out_dir = Path(out_dir)
     scenarios = [str(s) for s in ds["scenario"].values] if "scenario" in ds.dims else []
     groups = {s: _scenario_layers(ds, out_dir, s) for s in scenarios}
     groups = {name: members for name, members in groups.items() if members}
     changes = sorted((out_dir / "changes").glob("*.tif"))
-    if (out_dir / "hazard.nc").exists():  # issue 14: QGIS names the NetCDF's bands
+    if band_views and (out_dir / "hazard.nc").exists():  # issue 14: QGIS names its bands
         published = {t.stem for s in scenarios for t in (out_dir / s).glob("*.tif")}
         write_band_views(out_dir / "hazard.nc", published | ({"change"} if changes else set()))
     if changes and "change" in ds:
