@@ -92,7 +92,12 @@ def scenario_geotiff_layers(ds: xr.Dataset, which: str = "standard") -> list[str
     ]
 
 
-def geotiff_jobs(ds: xr.Dataset, stage: Path, which: str = "standard") -> list[Callable[[], None]]:
+def geotiff_jobs(
+    ds: xr.Dataset,
+    stage: Path,
+    which: str = "standard",
+    after: Callable[[xr.DataArray, Path], None] | None = None,
+) -> list[Callable[[], None]]:
     """The GeoTIFF writes of :func:`write_geotiffs` as independent jobs, in order: the
     terrain, the changes and the season layers, then each scenario (issue 13: run by
     whichever writer thread is free).
@@ -100,7 +105,7 @@ def geotiff_jobs(ds: xr.Dataset, stage: Path, which: str = "standard") -> list[C
     The grid is read once and every layer's statistics are computed here, one after
     another (:func:`~hazardmap.io.geotiff_run.layer_statistics`); a scenario layer equal
     to the same layer of an earlier scenario (values and attributes) is copied from its
-    file, not encoded again.
+    file, not encoded again. ``after(layer, path)`` runs once each file is written.
     """
     tags, grid, same = geotiff.run_tags(ds), run_grid(ds), SameLayers()
     groups = [_single_layers(ds, stage, which)]
@@ -108,7 +113,7 @@ def geotiff_jobs(ds: xr.Dataset, stage: Path, which: str = "standard") -> list[C
     groups += [_scenario_layers(ds, str(scen), stage, layers) for scen in ds["scenario"].values]
     stats = [[layer_statistics(da) for da, _ in group] for group in groups]
     return [  # session 12: a job per layer (a group per job left one thread alone at the end)
-        partial(_write_layer, da, path, layer_stats, tags, grid, same if i > 0 else None)
+        partial(_write_layer, da, path, layer_stats, tags, grid, same if i > 0 else None, after)
         for i, (group, group_stats) in enumerate(zip(groups, stats, strict=True))
         for (da, path), layer_stats in zip(group, group_stats, strict=True)
     ]
@@ -156,15 +161,19 @@ def _write_layer(
     tags: dict[str, str],
     grid: RunGrid,
     same: SameLayers | None,
+    after: Callable[[xr.DataArray, Path], None] | None = None,
 ) -> None:
-    """Write one layer; with ``same``, copy it if it equals one written before."""
+    """Write one layer; with ``same``, copy it if it equals one written before; then
+    ``after(da, path)``."""
     earlier = same.earlier(da) if same is not None else None
     if earlier is not None:
         copy_geotiff(earlier, path)
-        return
-    geotiff.write_geotiff(da, path, tags, grid, stats)
-    if same is not None:
-        same.remember(da, path)
+    else:
+        geotiff.write_geotiff(da, path, tags, grid, stats)
+        if same is not None:
+            same.remember(da, path)
+    if after is not None:
+        after(da, path)
 
 
 #: Largest side (pixels) of the maps drawn in PNGs; bigger grids are decimated.
@@ -369,8 +378,13 @@ def _write_format(
 
 
 def _timed_hillshade(ds: xr.Dataset, stage: Path) -> None:
+    from hazardmap.io.qgis_project import file_range
+
     with step("wrote the hillshade"):
         write_hillshade(ds, stage)
+    shade = stage / "terrain" / "hillshade.tif"
+    if shade.exists():  # the project's grey stretch of it, read now (session 12)
+        file_range(shade)
 
 
 def _write_avaframe(ds: xr.Dataset, stage: Path, out: OutputConfig) -> dict[str, str]:
@@ -383,9 +397,12 @@ def _queue_geotiffs(
     pool: ThreadPoolExecutor, ds: xr.Dataset, stage: Path, out: OutputConfig
 ) -> list[Future[None]]:
     """Make the GeoTIFF jobs (the statistics burst runs here, in a writer thread, not in
-    the one drawing the pictures) and queue them in ``pool``."""
+    the one drawing the pictures) and queue them in ``pool``; each also reads the range
+    the QGIS project will take from its file (session 12)."""
+    from hazardmap.io.qgis_project import prefetch_range
+
     start = time.perf_counter()
-    jobs = geotiff_jobs(ds, stage, out.geotiff_layers)
+    jobs = geotiff_jobs(ds, stage, out.geotiff_layers, after=prefetch_range)
     if ds.sizes.get("y", 0) * ds.sizes.get("x", 0) > geotiff.SMALL_COG_CELLS:
         # a large layer is held uncompressed while it is encoded: one at a time, as before
         jobs = [partial(_run_all, jobs)]

@@ -19,6 +19,7 @@ them from a run's output directory and its dataset.
 from __future__ import annotations
 
 import copy
+import functools
 import os
 import re
 import xml.etree.ElementTree as ET
@@ -95,9 +96,42 @@ def _sample(path: Path) -> npt.NDArray[np.float64]:
     return np.asarray(band.filled(np.nan))
 
 
-def data_range(path: Path) -> tuple[float, float]:
+Range = tuple[float, float]
+
+
+def _stamp(path: Path) -> tuple[int, int, int]:
+    st = os.stat(path)
+    return (st.st_ino, st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=4096)
+def _range(path: str, stamp: tuple[int, int, int], ramp: bool) -> Range:
+    """:func:`data_range`, or with ``ramp`` the stress-ratio ramp's range, of one file as
+    it is now (``stamp``: its inode, size and modification time: a rewritten file is read
+    again)."""
+    values = _sample(Path(path))
+    return stress_ratio_range(values) if ramp else _finite_range(values)
+
+
+def file_range(path: Path, ramp: bool = False) -> Range:
+    """:func:`_range` of ``path`` (read once per version of the file)."""
+    return _range(str(path), _stamp(path), ramp)
+
+
+def prefetch_range(da: xr.DataArray, path: Path) -> None:
+    """Read the range the project will take from a GeoTIFF just written, if it takes one
+    (issue 13, session 12: in the writer threads as each file is done, not all in the
+    run's serial end). ``da``: the layer written."""
+    if da.name == "stress_ratio" or layer_renderer(da) is None:
+        file_range(path, ramp=da.name == "stress_ratio")
+
+
+def data_range(path: Path) -> Range:
     """(min, max) of a raster's finite values (from a decimated read); (0, 1) if none."""
-    values = _sample(path)
+    return file_range(path)
+
+
+def _finite_range(values: npt.NDArray[np.float64]) -> Range:
     finite = values[np.isfinite(values)]
     if finite.size == 0 or finite.min() == finite.max():
         return (0.0, 1.0) if finite.size == 0 else (float(finite.min()), float(finite.min()) + 1)
@@ -375,7 +409,7 @@ def _scenario_layers(ds: xr.Dataset, out_dir: Path, scenario: str) -> list[Proje
         da = (
             ds[tif.stem].sel(scenario=scenario) if "scenario" in ds[tif.stem].dims else ds[tif.stem]
         )
-        ramp = stress_ratio_range(_sample(tif)) if tif.stem == "stress_ratio" else None
+        ramp = file_range(tif, ramp=True) if tif.stem == "stress_ratio" else None
         result.append(raster_layer(da, tif, visible=tif.stem == "hazard_class", ramp_range=ramp))
     return result
 

@@ -178,3 +178,29 @@ def test_pyqgis_reads_every_layer_valid_and_styled(run: tuple[xr.Dataset, Path])
     finally:
         QgsProject.instance().clear()
         app.exitQgis()
+
+
+def test_file_range__read_once_per_version_of_the_file(tmp_path: Path) -> None:
+    """Issue 13, session 12: the writer threads read each range as its GeoTIFF is written
+    (prefetch_range); the project takes it from the cache, and a rewritten file is read
+    again."""
+    from hazardmap.io.qgis_project import _range, file_range, prefetch_range
+
+    path = tmp_path / "layer.tif"
+    profile = {"driver": "GTiff", "width": 8, "height": 8, "count": 1, "dtype": "float32"}
+
+    def write(values: np.ndarray) -> None:
+        with rasterio.open(path, "w", **profile) as dst:
+            dst.write(values.astype(np.float32), 1)
+
+    write(np.arange(64.0).reshape(8, 8))
+    da = xr.DataArray(np.zeros((8, 8), np.float32), dims=("y", "x"), name="slope_deg")
+    _range.cache_clear()
+    prefetch_range(da, path)  # a layer the project stretches: read now
+    assert _range.cache_info().currsize == 1
+    assert file_range(path) == (0.0, 63.0)
+    assert _range.cache_info().hits == 1  # the project's read came from the cache
+    write(np.full((8, 8), 5.0) + np.eye(8))  # rewritten: another version
+    assert file_range(path) == (5.0, 6.0)
+    prefetch_range(xr.DataArray(da.values, dims=da.dims, name="hazard_class"), path)
+    assert _range.cache_info().currsize == 2  # a class layer has no stretch to read
