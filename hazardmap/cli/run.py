@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import tomllib
 from pathlib import Path
 
 from hazardmap.cli.common import frozen_imports, say
@@ -13,6 +14,10 @@ log = logging.getLogger("hazardmap")
 
 #: Smallest block side of a chunked run (cells): smaller blocks make a run many times slower.
 MIN_CHUNK_SIZE = 256
+
+#: Largest workflow file :func:`_asks_model_layers` looks into (bytes); a larger one is read
+#: by the workflow loader only.
+PEEK_BYTES = 1 << 20
 
 
 def chunk_size(text: str) -> int:
@@ -41,11 +46,36 @@ def _chunks(args: argparse.Namespace) -> int | None:
     return alias
 
 
+def _asks_model_layers(workflow: Path) -> bool:
+    """Whether the workflow file asks for every layer (``[output] layers = "all"``: the
+    weak-layer model layers too), from a quick look before the stack is imported; False if
+    it cannot be read or parsed (the workflow loader then says why)."""
+    try:
+        with workflow.open("rb") as f:
+            raw = f.read(PEEK_BYTES + 1)
+        output = (
+            tomllib.loads(raw.decode("utf-8")).get("output") if len(raw) <= PEEK_BYTES else None
+        )
+    except (OSError, ValueError, RecursionError):  # ValueError: TOML and UTF-8 errors
+        return False
+    return isinstance(output, dict) and output.get("layers") == "all"
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    """Run a workflow file and print the class areas per scenario."""
+    """Run a workflow file and print the class areas per scenario.
+
+    Issue 13, session 13: a run that makes the model layers needs the fixed-point table
+    (:func:`hazardmap.kernels.fold.prepare_fixed_points`); its thread is started as soon as
+    numpy and numba are imported, and builds it without the GIL on the core the rest of the
+    imports (one core, ~1 s) leave idle.
+    """
     from dataclasses import replace
 
     with frozen_imports():
+        if _asks_model_layers(args.workflow):
+            from hazardmap.kernels.fold import prepare_fixed_points
+
+            prepare_fixed_points()
         from hazardmap.pipeline import run_workflow
         from hazardmap.workflow import load_workflow
 

@@ -4,7 +4,8 @@ Louchet's model paper (``paper/louchet-weak-layer-fluid-solid-transition.md``), 
 With ``ψ(N_C; Σ) = (N_C^(2/3) / f) · (Σ_0(N_C) − Σ)`` (:mod:`hazardmap.kernels.slurry`), the
 fixed points of eq. (10) solve ``Σ_0(N_C) = Σ``; ``Σ_0`` has one minimum Σ* at N_C*, the
 fold where attractor and repulsor merge. Σ* is computed, never hard-coded: the paper's
-rounded figures are kept for comparison only. Plain numpy, vectorised, no I/O.
+rounded figures are kept for comparison only. Plain numpy, vectorised (the bisection that
+builds the fixed points' table compiled: :mod:`hazardmap.kernels.fold_nb`), no I/O.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy.typing as npt
 from scipy.optimize import brentq
 
 from hazardmap.kernels.blocks import as_float
+from hazardmap.kernels.fold_nb import bisect_branch
 from hazardmap.kernels.slurry import N_P, FloatArray, einstein_factor
 
 #: Σ* as printed in the paper (§2.1, below eq. 11). For comparison only, never used in
@@ -115,30 +117,20 @@ class _FixedPointTable:
 def _bisect_branch(
     target: npt.NDArray[np.float64], lo: float, hi: float, log: bool
 ) -> npt.NDArray[np.float64]:
-    """Vectorised bisection for Σ_0(N) = target on a monotone branch of Σ_0.
+    """Bisection for Σ_0(N) = target on a monotone branch of Σ_0, to machine precision
+    (:func:`hazardmap.kernels.fold_nb.bisect_branch`, compiled, without the GIL).
 
     ``log=True``: branch A, variable ln N on [lo, hi], Σ_0 decreasing.
     ``log=False``: branch R, variable N on [lo, hi], Σ_0 increasing.
     """
-    lo_v = np.full_like(target, lo)
-    hi_v = np.full_like(target, hi)
-    for _ in range(64):
-        mid = 0.5 * (lo_v + hi_v)
-        s0 = fixed_point_sigma(np.exp(mid) if log else mid)
-        above = s0 > target
-        # Branch A (decreasing): Σ_0(mid) > target → root is right of mid.
-        move_lo = above if log else ~above
-        new_lo = np.where(move_lo, mid, lo_v)
-        new_hi = np.where(move_lo, hi_v, mid)
-        # issue 13: a step that moves no bound repeats itself: the 64 steps' result
-        if np.array_equal(new_lo, lo_v) and np.array_equal(new_hi, hi_v):
-            break
-        lo_v, hi_v = new_lo, new_hi
-    mid = 0.5 * (lo_v + hi_v)
-    return np.exp(mid) if log else mid
+    out = np.empty_like(target, dtype=np.float64)
+    bisect_branch(np.ascontiguousarray(target, dtype=np.float64), lo, hi, log, out)
+    return out
 
 
 _TABLE_LOCK = threading.Lock()
+_START_LOCK = threading.Lock()
+_BUILDER: list[threading.Thread] = []  # the thread started to build the table, if any
 
 
 def _fixed_point_table() -> _FixedPointTable:
@@ -148,11 +140,20 @@ def _fixed_point_table() -> _FixedPointTable:
 
 
 def prepare_fixed_points() -> None:
-    """Issue 13: build the fixed-point table in a daemon thread (0.3-0.45 s of numpy on
-    large arrays, mostly outside the GIL, once per process) while the caller goes on; the
-    first :func:`fixed_points` waits for it."""
-    if _build_fixed_point_table.cache_info().currsize == 0:
-        threading.Thread(target=_fixed_point_table, name="fixed-points", daemon=True).start()
+    """Issue 13: build the fixed-point table in a daemon thread while the caller goes on
+    (once per process: a compiled bisection without the GIL, ~0.2-0.6 s of one core; the
+    run command starts it before it imports the rest of the stack); the first
+    :func:`fixed_points` waits for it. A second call, or one once it is built, does
+    nothing."""
+    if _build_fixed_point_table.cache_info().currsize:
+        return
+    with _START_LOCK:
+        if any(t.is_alive() for t in _BUILDER):
+            return
+        _BUILDER[:] = [
+            threading.Thread(target=_fixed_point_table, name="fixed-points", daemon=True)
+        ]
+        _BUILDER[0].start()
 
 
 @functools.cache

@@ -190,8 +190,10 @@ def _bisect_64_steps(target: np.ndarray, lo: float, hi: float, log: bool) -> np.
     return np.exp(mid) if log else mid
 
 
-def test_bisect_branch__stopping_when_no_bound_moves_gives_the_64_steps_bits() -> None:
-    """Issue 13: a step that moves no bound would repeat forever; stopping there is exact."""
+def test_bisect_branch__the_64_numpy_steps_roots_to_their_last_bits() -> None:
+    """Issue 13: the compiled bisection (stopping when no bound moves) gives the 64 numpy
+    steps' roots: the same floats where numpy's exp is the C library's (a few ulps of ln N
+    apart where numpy has its own SIMD exp), roots of Σ_0 = target to the last bits."""
     fold = fo.sigma_star()
     target = fold.sigma_star + np.exp(np.linspace(fo._X_MIN, fo._X_MAX, 4097))
     for lo, hi, log in (
@@ -199,7 +201,17 @@ def test_bisect_branch__stopping_when_no_bound_moves_gives_the_64_steps_bits() -
         (fold.nc_star, float(np.nextafter(0.5, 0.0)), False),
     ):
         got = fo._bisect_branch(target, lo, hi, log)
-        assert got.tobytes() == _bisect_64_steps(target, lo, hi, log).tobytes()
+        ref = _bisect_64_steps(target, lo, hi, log)
+        np.testing.assert_allclose(got, ref, rtol=1e-13, atol=0)
+        moderate = (target > fold.sigma_star + 1e-3) & (target < 1e6)
+        np.testing.assert_allclose(fo.fixed_point_sigma(got[moderate]), target[moderate], 1e-12)
+
+
+def test_bisect_branch__compiled_on_a_non_contiguous_float32_target() -> None:
+    target = np.linspace(8.0, 40.0, 64, dtype=np.float32)[::2]
+    got = fo._bisect_branch(target, fo.sigma_star().nc_star, 0.4999, False)
+    assert got.dtype == np.float64 and got.shape == (32,)
+    np.testing.assert_allclose(fo.fixed_point_sigma(got), target, rtol=1e-12)
 
 
 def test_prepare_fixed_points__the_table_built_in_a_thread_the_same_values() -> None:
@@ -215,4 +227,15 @@ def test_prepare_fixed_points__the_table_built_in_a_thread_the_same_values() -> 
         assert a.tobytes() == b.tobytes()
     fo.prepare_fixed_points()  # built: no second thread
     builder[0].join()
+    assert not [t for t in threading.enumerate() if t.name == "fixed-points"]
+
+
+def test_prepare_fixed_points__a_second_call_while_building_starts_no_second_thread() -> None:
+    fo._build_fixed_point_table.cache_clear()
+    fo.prepare_fixed_points()
+    fo.prepare_fixed_points()
+    builders = [t for t in threading.enumerate() if t.name == "fixed-points"]
+    assert len(builders) <= 1  # (none left if the first already finished)
+    for t in builders:
+        t.join()
     assert not [t for t in threading.enumerate() if t.name == "fixed-points"]
