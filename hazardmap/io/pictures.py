@@ -15,6 +15,7 @@ directory, which the run removes on failure after stopping it.
 
 from __future__ import annotations
 
+import gc
 import os
 import pickle
 import signal
@@ -226,10 +227,20 @@ class PictureWorker:
 
 
 def _child() -> int:
-    """The worker: imports, then parts from stdin, each drawn as it comes, until EOF."""
+    """The worker: imports, then parts from stdin, each drawn as it comes, until EOF.
+
+    The imports run without the cyclic garbage collector, then are frozen (``gc.freeze``:
+    later collections skip them), as in the run's own process (issue 13, session 13:
+    matplotlib's ~70 000 objects made the collector ~0.5 s of the worker's 1.5 s of
+    imports on a slow machine).
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent run stops it
+    gc.disable()
     import hazardmap.io.comparison_plots
     import hazardmap.io.quicklook  # noqa: F401 (imported while the parent maps)
+
+    gc.freeze()
+    gc.enable()
 
     # run as ``__main__``: the classes unpickled are those of the imported module
     from hazardmap.io.pictures import Comparison, MapBase, ScenarioMaps, _Drawer
