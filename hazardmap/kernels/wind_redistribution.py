@@ -155,6 +155,12 @@ def _budget_index(labels: npt.ArrayLike | None, valid: np.ndarray) -> tuple[np.n
     return index.astype(np.int64), int(uniq.size)
 
 
+#: Largest |placed / scoured − 1| of :func:`redistribute_depth` taken for rounding (all of
+#: the scoured volume placed): far above the sums' rounding (~1e-16 per term), far below any
+#: cap that binds.
+KEPT_ROUNDING = 1e-12
+
+
 def redistribute_depth(
     depth_m: FloatArray,
     sx_deg: FloatArray,
@@ -210,6 +216,10 @@ def redistribute_depth(
     gain = _fill_capped(budget[sheltered], tan_sx[sheltered], area[sheltered], cap, scoured)
     placed = np.bincount(budget[sheltered], weights=gain * area[sheltered], minlength=n_budgets)
     kept = np.divide(placed, scoured, out=np.zeros(n_budgets), where=scoured > 0)
+    # Where no cap binds, the deposit places all of V up to the rounding of the two sums
+    # (placed / V = 1 ± a few ulps, which way depending on the machine's summation): 1, so
+    # that a fully scoured cell keeps exactly nothing, as in the blockwise form.
+    kept[np.abs(kept - 1.0) <= KEPT_ROUNDING] = 1.0
     out[exposed] = h[exposed] * (1.0 - frac * np.minimum(kept[budget[exposed]], 1.0))
     out[sheltered] = h[sheltered] + gain
     result = np.full(h_in.shape, np.nan, dtype=h_in.dtype)

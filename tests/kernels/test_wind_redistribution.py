@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from hazardmap.kernels import wind_redistribution as kwr
 from hazardmap.kernels.wind_exposure import upwind_slope_sx
 from hazardmap.kernels.wind_redistribution import redistribute_depth
 from tests.kernels.terrain_cases import hills
@@ -204,3 +205,20 @@ def test_redistribute__bad_arguments_are_refused(kwargs: dict[str, object], matc
 def test_redistribute__negative_depth_is_refused() -> None:
     with pytest.raises(ValueError, match="depth_m"):
         redistribute_depth(np.array([[-0.1, 1.0]]), np.zeros((1, 2)))
+
+
+def test_redistribute_depth__a_fully_scoured_cell_keeps_exactly_nothing() -> None:
+    """Without a cap all of the scoured volume is placed: placed / scoured is 1 up to the
+    rounding of the sums, which may fall below 1 (by machine); a cell losing all of its
+    snow is then 0, not 1e-16 m (as in the blockwise form)."""
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        depth = rng.uniform(0.1, 1.5, (40, 40))
+        sx = rng.uniform(-60.0, 40.0, (40, 40))
+        area = rng.uniform(20.0, 30.0, 40)
+        hw = kwr.redistribute_depth(depth, sx, 2.0, cell_area_m2=area)
+        full = 2.0 * np.tan(np.radians(-sx)) >= 1.0
+        assert full.any()
+        assert np.all(hw[full] == 0.0)
+        blocks = kwr.apply_redistribution(depth, sx, 2.0, 0.0, True)
+        assert np.all(blocks[full] == 0.0)
