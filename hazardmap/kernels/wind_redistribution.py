@@ -215,16 +215,25 @@ def redistribute_depth(
     cap = _gain_cap(h[sheltered], max_factor, max_depth_m)
     gain = _fill_capped(budget[sheltered], tan_sx[sheltered], area[sheltered], cap, scoured)
     placed = np.bincount(budget[sheltered], weights=gain * area[sheltered], minlength=n_budgets)
-    kept = np.divide(placed, scoured, out=np.zeros(n_budgets), where=scoured > 0)
-    # Where no cap binds, the deposit places all of V up to the rounding of the two sums
-    # (placed / V = 1 ± a few ulps, which way depending on the machine's summation): 1, so
-    # that a fully scoured cell keeps exactly nothing, as in the blockwise form.
-    kept[np.abs(kept - 1.0) <= KEPT_ROUNDING] = 1.0
+    kept = _placed_fraction(placed, scoured)
     out[exposed] = h[exposed] * (1.0 - frac * np.minimum(kept[budget[exposed]], 1.0))
     out[sheltered] = h[sheltered] + gain
     result = np.full(h_in.shape, np.nan, dtype=h_in.dtype)
     result[valid] = out
     return result
+
+
+def _placed_fraction(placed: npt.ArrayLike, scoured: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """Placed / scoured volume per budget (0 where nothing is scoured).
+
+    Where no cap binds, the deposit places all of V up to the rounding of the two sums
+    (placed / V = 1 ± a few ulps, which way depending on the machine's summation): 1 then,
+    so that a fully scoured cell keeps exactly nothing, as in the blockwise form.
+    """
+    v = np.asarray(scoured, dtype=np.float64)
+    kept = np.divide(np.asarray(placed, dtype=np.float64), v, out=np.zeros(v.shape), where=v > 0)
+    kept[np.abs(kept - 1.0) <= KEPT_ROUNDING] = 1.0
+    return kept
 
 
 def _checked_depth(depth_m: FloatArray, sx_deg: FloatArray, strength: float) -> np.ndarray:
