@@ -38,6 +38,8 @@ from __future__ import annotations
 
 import logging
 import sqlite3
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -55,6 +57,7 @@ from scipy import ndimage
 from hazardmap.fields.grid import grid_crs
 from hazardmap.fields.layers import layer as layer_meta
 from hazardmap.io.atomic import atomic_file
+from hazardmap.io.staging import fsync_path
 from hazardmap.io.styles import zones_qml
 from hazardmap.kernels.classification import FLAG_MEANINGS, HazardClass
 
@@ -65,6 +68,13 @@ ZONE_CLASSES = (HazardClass.TRIGGERABLE, HazardClass.REMOTE_TRIGGER)
 
 #: Layer name when the Dataset has no scenario dimension.
 DEFAULT_LAYER = "hazard_zones"
+
+#: GDAL's setting of SQLite's ``synchronous`` for the GeoPackages written here (issue 13,
+#: session 13). SQLite flushes its journal and the database at every commit, and each layer
+#: is written in its own session (open, create, write, close): ~50 -> ~19 ms a layer, with
+#: the run's GIL held. The GeoPackage is written under a temporary name, flushed once when
+#: complete and then renamed (:func:`write_zones_gpkg`), so a failure still leaves no file.
+SQLITE_SYNCHRONOUS = ("OGR_SQLITE_SYNCHRONOUS", "OFF")
 
 FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
 
@@ -207,7 +217,7 @@ def write_zones_gpkg(ds: xr.Dataset, path: Path, min_area_m2: float = 0.0) -> in
     path = Path(path)
     crs = grid_crs(ds).to_wkt()
     total = 0
-    with atomic_file(path) as tmp:
+    with atomic_file(path) as tmp, unsynced_sqlite():
         for name, one in _scenarios(ds):
             zones = scenario_zones(one, name, min_area_m2)
             _write_layer(tmp, name, zones, crs)
@@ -215,6 +225,7 @@ def write_zones_gpkg(ds: xr.Dataset, path: Path, min_area_m2: float = 0.0) -> in
         write_layer_styles(tmp, [name for name, _ in _scenarios(ds)])
         if "exposure_class" in ds:  # issue 16: exposure zones of the runout
             total += _write_exposure_layers(tmp, ds, crs, min_area_m2)
+        fsync_path(tmp)  # the one flush, before the rename
     log.info("%d hazard zones written to %s", total, path)
     return total
 
@@ -288,12 +299,30 @@ CREATE TABLE IF NOT EXISTS layer_styles (
 """
 
 
+@contextmanager
+def unsynced_sqlite() -> Iterator[None]:
+    """GDAL's SQLite drivers without SQLite's flushes inside this block
+    (:data:`SQLITE_SYNCHRONOUS`), unless the user set ``OGR_SQLITE_SYNCHRONOUS``; the caller
+    flushes the file once it is complete."""
+    key, value = SQLITE_SYNCHRONOUS
+    if pyogrio.get_gdal_config_option(key) is not None:  # the user's setting wins
+        yield
+        return
+    pyogrio.set_gdal_config_options({key: value})
+    try:
+        yield
+    finally:
+        pyogrio.set_gdal_config_options({key: None})
+
+
 def write_layer_styles(path: Path, layers: list[str], qml: str | None = None) -> None:
     """Store the zones style (or ``qml``) of every layer in the GeoPackage's ``layer_styles``
-    table (registered in ``gpkg_contents`` as an attributes table, as QGIS writes it)."""
+    table (registered in ``gpkg_contents`` as an attributes table, as QGIS writes it).
+    SQLite does not flush it: the caller does, once the file is complete."""
     qml = zones_qml() if qml is None else qml
     db = sqlite3.connect(path)
     try:
+        db.execute("PRAGMA synchronous = OFF")
         with db:  # one transaction, committed at the end of the block
             _insert_styles(db, layers, qml)
     finally:

@@ -8,6 +8,7 @@ import shapely
 from affine import Affine
 from scipy import ndimage
 
+from hazardmap.io import vector
 from hazardmap.io.vector import FOUR_CONNECTED, _label_extremes, zone_polygons
 
 
@@ -57,3 +58,22 @@ def test_zone_polygons__the_geometries_of_shapely_shape_holes_and_skipped_labels
     assert len(kept) > 20
     assert [shapely.to_wkb(got[i]) for i in kept] == [shapely.to_wkb(want[i]) for i in kept]
     assert all(got[i] is None for i in range(n + 2) if want[i] is None)
+
+
+def test_unsynced_sqlite__set_inside_restored_after_and_the_users_setting_wins() -> None:
+    """Issue 13, session 13: SQLite's flushes off while the GeoPackage is written (it is
+    flushed once, complete, before its rename)."""
+    import pyogrio
+
+    key = vector.SQLITE_SYNCHRONOUS[0]
+    assert pyogrio.get_gdal_config_option(key) is None
+    with vector.unsynced_sqlite():
+        assert pyogrio.get_gdal_config_option(key) in ("OFF", False)  # (pyogrio: OFF is False)
+    assert pyogrio.get_gdal_config_option(key) is None
+    pyogrio.set_gdal_config_options({key: "FULL"})
+    try:
+        with vector.unsynced_sqlite():
+            assert pyogrio.get_gdal_config_option(key) == "FULL"
+        assert pyogrio.get_gdal_config_option(key) == "FULL"
+    finally:
+        pyogrio.set_gdal_config_options({key: None})
