@@ -327,18 +327,18 @@ def _timed_format(
         _write_format(ds, fmt, stage, out, summary["scenarios"])
 
 
-def write_hillshade(ds: xr.Dataset, stage: Path) -> None:
-    """``terrain/hillshade.tif`` of an in-memory run, the base of ``hazardmap.qgs`` (a
-    chunked run's elevation stays on disk: no shade)."""
+def write_hillshade(ds: xr.Dataset, stage: Path) -> Path | None:
+    """``terrain/hillshade.tif`` of an in-memory run, the base of ``hazardmap.qgs``; its
+    path, or None for a chunked run (its elevation stays on disk: no shade)."""
     if is_lazy(ds["elevation"]):
-        return
+        return None
     (stage / "terrain").mkdir(exist_ok=True)
     shade = ds["elevation"].copy(data=hillshade_strips(ds["elevation"], cell_sizes(ds)))
     shade.name = "hillshade"
     shade.attrs = {"long_name": "hillshade (sun from NW, 45°)", "units": "1"}
-    geotiff.write_geotiff(
-        shade, stage / "terrain" / "hillshade.tif", geotiff.run_tags(ds), run_grid(ds)
-    )
+    path = stage / "terrain" / "hillshade.tif"
+    geotiff.write_geotiff(shade, path, geotiff.run_tags(ds), run_grid(ds))
+    return path
 
 
 def hillshade_strips(dem: xr.DataArray, sizes: CellSizes) -> npt.NDArray[np.float32]:
@@ -381,9 +381,8 @@ def _timed_hillshade(ds: xr.Dataset, stage: Path) -> None:
     from hazardmap.io.qgis_project import file_range
 
     with step("wrote the hillshade"):
-        write_hillshade(ds, stage)
-    shade = stage / "terrain" / "hillshade.tif"
-    if shade.exists():  # the project's grey stretch of it, read now (session 12)
+        shade = write_hillshade(ds, stage)
+    if shade is not None:  # the project's grey stretch of it, read now (session 12)
         file_range(shade)
 
 

@@ -13,8 +13,8 @@ CPU time.
 Each step is numpy's arithmetic in the same order (``0.5 (lo + hi)``, Σ_0 of
 :func:`~hazardmap.kernels.fold.fixed_point_sigma`, no fast-math), so the roots are the
 same floats where numpy's ``exp`` and ``cbrt`` are the C library's; where numpy uses its
-own SIMD ``exp`` (AVX-512 machines) a root may differ by an ulp (tests compare to a few
-ulps). ``cache=True``: compiled once per install (``__pycache__``).
+own SIMD ``exp`` (AVX-512 machines) a root may differ in its last bits (tests compare to
+1e-13 relative). ``cache=True``: compiled once per install (``__pycache__``).
 """
 
 from __future__ import annotations
