@@ -16,7 +16,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import brentq
 
 from hazardmap.kernels.blocks import as_float
 from hazardmap.kernels.fold_nb import bisect_branch
@@ -75,8 +74,8 @@ def sigma_star() -> Fold:
     """Fold of eq. (10): ψ(N_C*; Σ*) = 0 and ∂ψ/∂N_C(N_C*; Σ*) = 0 (paper §2.1, Fig. 1).
 
     Solved numerically: with ``ψ = (N_C^(2/3)/f)(Σ_0(N_C) − Σ)`` the two conditions reduce
-    to ``dΣ_0/dN_C = 0`` (root by Brent's method on the analytic derivative) and
-    ``Σ* = Σ_0(N_C*)``. Cached.
+    to ``dΣ_0/dN_C = 0`` (root of the analytic derivative by bisection to adjacent floats,
+    :func:`_fold_concentration`) and ``Σ* = Σ_0(N_C*)``. Cached.
 
     Comparison with the paper: eq. (10) gives Σ* = 6.85408 at N_C* = 0.07467, i.e. Σ* is
     2.64 % below the printed Σ* = 7.04, while N_C* agrees with the printed "≈ 0.07". The
@@ -88,8 +87,24 @@ def sigma_star() -> Fold:
     Returns:
         :class:`Fold` with Σ* and N_C* (dimensionless).
     """
-    nc = brentq(_fixed_point_sigma_derivative, 1e-3, N_P, xtol=1e-15, rtol=1e-15, maxiter=200)
-    return Fold(sigma_star=float(fixed_point_sigma(nc)), nc_star=float(nc))
+    nc = _fold_concentration()
+    return Fold(sigma_star=float(fixed_point_sigma(nc)), nc_star=nc)
+
+
+def _fold_concentration(lo: float = 1e-3, hi: float = N_P) -> float:
+    """N_C* (dimensionless): the root of dΣ_0/dN_C in [lo, hi] (Σ_0 falls, then rises), by
+    bisection until the bracket holds two adjacent floats; of the two, the lower Σ_0.
+
+    Issue 13 (session 14): scipy's ``brentq`` (xtol 1e-15) gave the same root to 1 ulp, but
+    ``scipy.optimize`` was the only reason to import it: 0.36 s of every run's serial start.
+    54 steps; Σ* is the smaller value of Σ_0 at the bracket (1 ulp below Brent's).
+    """
+    while (mid := 0.5 * (lo + hi)) != lo and mid != hi:
+        if _fixed_point_sigma_derivative(mid) < 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return min(lo, hi, key=lambda n: float(fixed_point_sigma(n)))
 
 
 # --------------------------------------------------------------------------------------

@@ -36,6 +36,9 @@ atexit.register(
     )
 )
 atexit.register(
+    lambda: marker.with_suffix(".optimize").write_text(str("scipy.optimize" in sys.modules))
+)
+atexit.register(
     lambda: marker.with_suffix(".blas").write_text(os.environ.get("OPENBLAS_NUM_THREADS", "-"))
 )
 import gc
@@ -94,6 +97,8 @@ def test_a_run_exits_quickly_with_its_output_and_exit_handlers(tmp_path: Path) -
     # numba's cffi support kept out: no C parser imported (the run's kernels ran)
     assert (tmp_path / "marker.cffi").read_text() == "True True False"
     assert (tmp_path / "marker.blas").read_text() == "1"  # OpenBLAS: one thread, no spinning
+    # Σ* without scipy.optimize (session 14: 0.15-0.36 s of the start)
+    assert (tmp_path / "marker.optimize").read_text() == "False"
     assert (tmp_path / "marker.gc").read_text() == "True True"  # the imports frozen, gc back on
 
 

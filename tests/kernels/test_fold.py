@@ -70,6 +70,17 @@ def test_sigma_star__matches_dense_grid_minimum_refined() -> None:
     assert abs(fold.nc_star - res.x) < 1e-6
 
 
+def test_sigma_star__bisection_agrees_with_brent() -> None:
+    """Session 14: N_C* by bisection to adjacent floats, not scipy's brentq: the same root
+    to a few ulp, and Σ* no higher than Σ_0 at Brent's root (it is the minimum)."""
+    nc = brentq(fo._fixed_point_sigma_derivative, 1e-3, sl.N_P, xtol=1e-15, rtol=1e-15)
+    fold = fo.sigma_star()
+    assert abs(fold.nc_star - nc) <= 4 * np.spacing(nc)
+    assert fold.sigma_star <= float(fo.fixed_point_sigma(nc))
+    assert fo._fixed_point_sigma_derivative(np.nextafter(fold.nc_star, 0.0)) < 0.0
+    assert fo._fixed_point_sigma_derivative(np.nextafter(fold.nc_star, 1.0)) > 0.0
+
+
 def test_sigma_star__compared_with_paper_7_04() -> None:
     """Eq. 10 gives Σ* ≈ 6.854, 2.64 % below the printed 7.04; N_C* ≈ 0.0747 ≈ 0.07."""
     fold = fo.sigma_star()
