@@ -27,13 +27,16 @@ import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
 from hazardmap.exceptions import OutputError
 from hazardmap.io.map_info import MapInfo
+
+if TYPE_CHECKING:
+    from hazardmap.io.map_sheet import MapSheet
 
 Extent = tuple[float, float, float, float]
 
@@ -83,12 +86,11 @@ class _Drawer:
         self.base: MapBase | None = None
         self.classes: dict[str, npt.NDArray[np.uint8]] = {}
         self.footer = ""
+        self.sheets: dict[bool, MapSheet] = {}  # the last page of each kind (ratio or not)
 
     def add(self, part: Part) -> None:
-        from hazardmap.io.quicklook import quicklook, stress_ratio_map
-
         if isinstance(part, MapBase):
-            self.base = part
+            self.base, self.sheets = part, {}
             return
         b = self.base
         if b is None:
@@ -96,18 +98,27 @@ class _Drawer:
         if isinstance(part, ScenarioMaps):
             (b.stage / part.name).mkdir(exist_ok=True)
             title, path = f"{part.name}: hazard classes", b.stage / part.name / "quicklook.png"
-            quicklook(b.shade, part.classes, b.extent, b.width_m, title, path, info=part.info)
+            self._sheet(b, part.info, ratio=False).draw(part.classes, title, part.info, path)
             if part.ratio is not None:
                 title = f"{part.name}: stress ratio τ/τ*"
                 path = b.stage / part.name / "stress_ratio.png"
-                stress_ratio_map(
-                    b.shade, part.ratio, b.extent, b.width_m, title, path, info=part.info
-                )
+                self._sheet(b, part.info, ratio=True).draw(part.ratio, title, part.info, path)
             if not self.classes:  # the comparison maps' footer: the first scenario's
                 self.footer = part.info.footer()
             self.classes[part.name] = part.classes
         else:
             self._comparisons(b, part)
+
+    def _sheet(self, b: MapBase, info: MapInfo, ratio: bool) -> MapSheet:
+        """Session 14: the page of the last scenario of this kind if the layout is the
+        same (:func:`~hazardmap.io.map_sheet.sheet_key`), else a new one (its fixed parts
+        rendered once: the same pixels as each map drawn whole, ~40 % less drawing)."""
+        from hazardmap.io.map_sheet import MapSheet, sheet_key
+
+        sheet = self.sheets.get(ratio)
+        if sheet is None or sheet.key != sheet_key(b.extent, b.width_m, info):
+            sheet = self.sheets[ratio] = MapSheet(b.shade, b.extent, b.width_m, info, ratio)
+        return sheet
 
     def _comparisons(self, b: MapBase, c: Comparison) -> None:
         from hazardmap.io.comparison_plots import area_plot, small_multiples
@@ -237,7 +248,7 @@ def _child() -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent run stops it
     gc.disable()
     import hazardmap.io.comparison_plots
-    import hazardmap.io.quicklook  # noqa: F401 (imported while the parent maps)
+    import hazardmap.io.map_sheet  # noqa: F401 (imported while the parent maps)
 
     gc.freeze()
     gc.enable()

@@ -28,10 +28,12 @@ import numpy as np
 import numpy.typing as npt
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colorbar import Colorbar
 from matplotlib.colors import Colormap, LinearSegmentedColormap, TwoSlopeNorm
 from matplotlib.figure import Figure
 from matplotlib.image import AxesImage
 from matplotlib.patches import FancyArrowPatch, Patch, Rectangle
+from matplotlib.text import Text
 
 from hazardmap.fields.layers import (
     CLASS_ALPHA,
@@ -77,6 +79,8 @@ class _Layout:
     fig: Figure
     ax: Axes  #: the map
     foot: tuple[float, float, float, float]  #: legend / colour-bar band (figure fraction)
+    title: Text  #: the title line
+    subtitle: Text | None  #: the scenario's parameters (None: the layout has no line)
 
 
 def _rgba(c: tuple[int, int, int, int]) -> tuple[float, float, float, float]:
@@ -141,16 +145,21 @@ def _layout(extent: Extent, title: str, info: MapInfo) -> _Layout:
     for spine in ax.spines.values():
         spine.set_linewidth(0.6)
         spine.set_color("0.35")
-    fig.text(0.5, 1 - 0.5 * TITLE_IN / height, title, ha="center", va="center", fontsize=12)
+    title_text = fig.text(
+        0.5, 1 - 0.5 * TITLE_IN / height, title, ha="center", va="center", fontsize=12
+    )
+    subtitle_text = None
     if subtitle:
         y = 1 - (TITLE_IN + 0.4 * SUBTITLE_IN) / height
-        fig.text(0.5, y, subtitle, ha="center", va="center", fontsize=9, color="0.2")
+        subtitle_text = fig.text(
+            0.5, y, subtitle, ha="center", va="center", fontsize=9, color="0.2"
+        )
     for i, line in enumerate(footer):
         y = (MARGIN_IN + foot_in - (i + 0.7) * FOOTER_LINE_IN) / height
         fig.text(0.5, y, line, ha="center", va="center", fontsize=6.5, color="0.3")
     _north_arrow(fig, x0 + map_w / FIG_WIDTH_IN, 1 - head / height, head / height)
     foot = (x0, (MARGIN_IN + foot_in) / height, map_w / FIG_WIDTH_IN, (LEGEND_IN - 0.08) / height)
-    return _Layout(fig, ax, foot)
+    return _Layout(fig, ax, foot, title_text, subtitle_text)
 
 
 def draw_background(ax: Axes, extent: Extent) -> None:
@@ -271,7 +280,14 @@ def quicklook(
     lay = _layout(extent, title, info)
     draw_classes(lay.ax, shade, hazard, extent)
     finish_map(lay.ax, extent, width_m, info.geographic)
-    legend_ax = lay.fig.add_axes(lay.foot)
+    class_legend(lay.fig, lay.foot)
+    save_png(lay.fig, path, info.png_metadata(title))
+    return lay.fig
+
+
+def class_legend(fig: Figure, foot: tuple[float, float, float, float]) -> None:
+    """The classes' legend in the band ``foot`` (figure fraction) under the map."""
+    legend_ax = fig.add_axes(foot)
     legend_ax.set_axis_off()
     legend_ax.legend(
         handles=class_legend_handles(),
@@ -281,8 +297,6 @@ def quicklook(
         frameon=False,
         columnspacing=1.2,
     )
-    save_png(lay.fig, path, info.png_metadata(title))
-    return lay.fig
 
 
 def save_png(fig: Figure, path: Path, metadata: dict[str, str] | None = None) -> None:
@@ -344,17 +358,40 @@ def stress_ratio_map(
     info = info or MapInfo()
     lo, hi = ratio_range or stress_ratio_range(ratio)
     lay = _layout(extent, title, info)
-    norm, cmap = TwoSlopeNorm(vcenter=1.0, vmin=lo, vmax=hi), stress_ratio_cmap()
-    over = np.asarray(cmap(norm(np.ma.masked_invalid(ratio))), dtype=np.float32)
-    over[..., 3] *= RATIO_ALPHA
+    over, norm, cmap = ratio_overlay(ratio, lo, hi)
     image = draw_rgba(lay.ax, blend_over(shade_rgba(shade), over), extent)
     image.set_cmap(cmap)  # an RGBA image ignores both when drawn; the colour bar reads them
     image.set_norm(norm)
     finish_map(lay.ax, extent, width_m, info.geographic)
-    x, y, w, h = lay.foot
-    cax = lay.fig.add_axes((x + 0.15 * w, y + 0.66 * h, 0.7 * w, 0.26 * h))
+    ratio_colour_bar(lay.fig, lay.foot, image, ratio, lo, hi)
+    save_png(lay.fig, path, info.png_metadata(title))
+    return lay.fig
+
+
+def ratio_overlay(
+    ratio: npt.NDArray[np.floating], lo: float, hi: float
+) -> tuple[npt.NDArray[np.float32], TwoSlopeNorm, Colormap]:
+    """τ/τ* as RGBA at :data:`RATIO_ALPHA` on the diverging ramp from ``lo`` to ``hi``
+    (white at 1), with the ramp's norm and colour map."""
+    norm, cmap = TwoSlopeNorm(vcenter=1.0, vmin=lo, vmax=hi), stress_ratio_cmap()
+    over = np.asarray(cmap(norm(np.ma.masked_invalid(ratio))), dtype=np.float32)
+    over[..., 3] *= RATIO_ALPHA
+    return over, norm, cmap
+
+
+def ratio_colour_bar(
+    fig: Figure,
+    foot: tuple[float, float, float, float],
+    image: AxesImage,
+    ratio: npt.NDArray[np.floating],
+    lo: float,
+    hi: float,
+) -> Colorbar:
+    """The horizontal colour bar of ``image``'s ramp in the band ``foot``."""
+    x, y, w, h = foot
+    cax = fig.add_axes((x + 0.15 * w, y + 0.66 * h, 0.7 * w, 0.26 * h))
     extend = _extend(np.asarray(ratio, dtype=np.float64), lo, hi)
-    bar = lay.fig.colorbar(image, cax=cax, orientation="horizontal", extend=extend)
+    bar = fig.colorbar(image, cax=cax, orientation="horizontal", extend=extend)
     bar.solids.set_alpha(1.0)  # type: ignore[union-attr]
     bar.set_ticks([value for value, _ in fitted_ramp(STRESS_RATIO_RAMP, lo, hi)])
     bar.ax.xaxis.set_major_formatter("{x:.2f}")
@@ -363,8 +400,7 @@ def stress_ratio_map(
     bar.set_label(
         "τ/τ*  (> 1: the collapsed weak layer stays fluid, the slab can glide)", fontsize=9
     )
-    save_png(lay.fig, path, info.png_metadata(title))
-    return lay.fig
+    return bar
 
 
 def _north_arrow(fig: Figure, right: float, top: float, band: float) -> None:
