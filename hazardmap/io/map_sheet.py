@@ -23,7 +23,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import matplotlib
 import numpy as np
 import numpy.typing as npt
 from matplotlib.artist import Artist
@@ -32,8 +31,8 @@ from matplotlib.colorbar import Colorbar
 
 from hazardmap.fields.layers import stress_ratio_range
 from hazardmap.io.map_info import MapInfo
-from hazardmap.io.png_file import write_png
 from hazardmap.io.quicklook import (
+    SCALE_BAR_GIDS,
     Extent,
     _layout,
     blend_over,
@@ -44,6 +43,7 @@ from hazardmap.io.quicklook import (
     ratio_colour_bar,
     ratio_overlay,
     shade_rgba,
+    write_canvas_png,
 )
 
 Key = tuple[Extent, float, bool, bool, str]
@@ -68,7 +68,7 @@ class MapSheet:
         ratio: bool,
     ) -> None:
         self.key, self.ratio = sheet_key(extent, width_m, info), ratio
-        self._extent, self._shade = extent, shade_rgba(shade)
+        self._extent, self._width_m, self._shade = extent, width_m, shade_rgba(shade)
         lay = _layout(extent, "", info)
         self._lay = lay
         self._image = draw_rgba(lay.ax, np.zeros_like(self._shade), extent)
@@ -101,7 +101,7 @@ class MapSheet:
         """Write the page of one scenario to ``path``: ``values`` are its hazard classes
         (uint8, 255 nodata) or, on a ratio sheet, its τ/τ* (``ratio_range`` as for
         :func:`~hazardmap.io.quicklook.stress_ratio_map`)."""
-        if sheet_key(self._extent, self.key[1], info) != self.key:
+        if sheet_key(self._extent, self._width_m, info) != self.key:
             raise ValueError("this map's layout differs from the sheet's: make a new sheet")
         lay = self._lay
         if self.ratio:
@@ -127,11 +127,9 @@ class MapSheet:
             self._bar.ax.draw(renderer)
         for artist in self._titles:
             artist.draw(renderer)
-        rgba = np.asarray(canvas.buffer_rgba())  # type: ignore[attr-defined]
-        software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
-        write_png(path, rgba, lay.fig.dpi, {"Software": software, **info.png_metadata(title)})
+        write_canvas_png(canvas, path, info.png_metadata(title))  # type: ignore[arg-type]
 
 
 def _scale_bar(ax: Axes) -> list[Artist]:
     """The scale bar's line and label (drawn over the map image)."""
-    return [a for a in ax.get_children() if a.get_gid() in ("scale_bar", "scale_bar_label")]
+    return [a for a in ax.get_children() if a.get_gid() in SCALE_BAR_GIDS]

@@ -53,6 +53,8 @@ LEGEND_LABELS = HAZARD_CLASS_LABELS
 MAP_CLASSES = tuple(HAZARD_CLASS_LABELS)
 #: Legend label of cells outside the DEM (nodata).
 OUTSIDE_LABEL = "outside the DEM (no data)"
+#: gids of the scale bar's line and label (drawn over the map image).
+SCALE_BAR_GIDS = ("scale_bar", "scale_bar_label")
 
 Extent = tuple[float, float, float, float]
 
@@ -305,9 +307,17 @@ def save_png(fig: Figure, path: Path, metadata: dict[str, str] | None = None) ->
     :mod:`hazardmap.io.png_file` encodes them (~10× faster than Pillow, the same pixels)."""
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     fig.savefig(io.BytesIO(), format="raw")  # draws the canvas as savefig draws it
+    write_canvas_png(canvas, path, metadata)
+
+
+def write_canvas_png(
+    canvas: FigureCanvasAgg, path: Path, metadata: dict[str, str] | None = None
+) -> None:
+    """The pixels the Agg ``canvas`` holds now as PNG, with matplotlib's Software chunk
+    first and then ``metadata`` (as ``savefig`` writes them)."""
     rgba = np.asarray(canvas.buffer_rgba())  # type: ignore[no-untyped-call]
     software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
-    write_png(path, rgba, fig.dpi, {"Software": software, **(metadata or {})})
+    write_png(path, rgba, canvas.figure.dpi, {"Software": software, **(metadata or {})})
 
 
 def stress_ratio_cmap() -> Colormap:
@@ -427,7 +437,8 @@ def scale_bar(ax: Axes, extent: Extent, m_per_unit: float) -> None:
     x0 = left + 0.04 * (right - left)
     y0 = bottom + 0.04 * (top - bottom)
     x1 = x0 + length_m / m_per_unit
-    ax.plot([x0, x1], [y0, y0], color="black", lw=3, solid_capstyle="butt", gid="scale_bar")
+    line_gid, label_gid = SCALE_BAR_GIDS
+    ax.plot([x0, x1], [y0, y0], color="black", lw=3, solid_capstyle="butt", gid=line_gid)
     label = f"{length_m / 1000:g} km" if length_m >= 1000 else f"{length_m:g} m"
     ax.text(
         (x0 + x1) / 2,
@@ -436,6 +447,6 @@ def scale_bar(ax: Axes, extent: Extent, m_per_unit: float) -> None:
         ha="center",
         va="bottom",
         fontsize=9,
-        gid="scale_bar_label",
+        gid=label_gid,
         bbox={"facecolor": "white", "alpha": 0.7, "edgecolor": "none", "pad": 1.5},
     )

@@ -96,7 +96,7 @@ def _fold_concentration(lo: float = 1e-3, hi: float = N_P) -> float:
     bisection until the bracket holds two adjacent floats; of the two, the lower Σ_0.
 
     Issue 13 (session 14): scipy's ``brentq`` (xtol 1e-15) gave the same root to 1 ulp, but
-    ``scipy.optimize`` was the only reason to import it: 0.36 s of every run's serial start.
+    ``scipy.optimize`` was the only reason to import it: 0.15-0.36 s of every run's start.
     54 steps; Σ* is the smaller value of Σ_0 at the bracket (1 ulp below Brent's).
     """
     while (mid := 0.5 * (lo + hi)) != lo and mid != hi:
