@@ -75,7 +75,8 @@ def torus_volume(lambda_m: npt.ArrayLike, r_m: npt.ArrayLike) -> FloatArray:
     """
     lam = as_float(lambda_m)
     r = as_float(r_m)
-    return 0.25 * np.pi**2 * (lam - r) ** 2 * (lam + r)
+    out: FloatArray = 0.25 * np.pi**2 * (lam - r) ** 2 * (lam + r)
+    return out
 
 
 def torus_volume_derivative(lambda_m: npt.ArrayLike, r_m: npt.ArrayLike) -> FloatArray:
@@ -92,7 +93,8 @@ def torus_volume_derivative(lambda_m: npt.ArrayLike, r_m: npt.ArrayLike) -> Floa
     """
     lam = as_float(lambda_m)
     r = as_float(r_m)
-    return -0.25 * np.pi**2 * (lam - r) * (lam + 3.0 * r)
+    out: FloatArray = -0.25 * np.pi**2 * (lam - r) * (lam + 3.0 * r)
+    return out
 
 
 def energy_derivative(
@@ -147,7 +149,8 @@ def griffith_length(
     """
     tau = as_float(tau_pa)
     k = _storage_factor(storage)
-    return 8.0 * as_float(e_pa) * as_float(gamma_j_m2) / (k * np.pi * tau * tau)
+    out: FloatArray = 8.0 * as_float(e_pa) * as_float(gamma_j_m2) / (k * np.pi * tau * tau)
+    return out
 
 
 def critical_radius(
@@ -177,7 +180,8 @@ def critical_radius(
     lam = as_float(lambda_m)
     k = griffith_length(tau_pa, e_pa, gamma_j_m2, storage)
     s = as_float(np.hypot(lam + k, np.sqrt(3.0) * lam))
-    return lam + (k + k * (k + 2.0 * lam) / (s + 2.0 * lam)) / 3.0
+    out: FloatArray = lam + (k + k * (k + 2.0 * lam) / (s + 2.0 * lam)) / 3.0
+    return out
 
 
 def critical_radius_lower_bound(lambda_m: npt.ArrayLike) -> FloatArray:
@@ -192,7 +196,8 @@ def critical_radius_lower_bound(lambda_m: npt.ArrayLike) -> FloatArray:
         r0* (m), equal to Λ.
     """
     lam = as_float(lambda_m)
-    return (lam + np.sqrt(4.0 * lam * lam)) / 3.0
+    out: FloatArray = (lam + np.sqrt(4.0 * lam * lam)) / 3.0
+    return out
 
 
 def ring_is_stable(

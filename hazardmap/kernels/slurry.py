@@ -130,7 +130,8 @@ def psi(n_c: npt.ArrayLike, sigma: npt.ArrayLike) -> FloatArray:
     s = as_float(sigma)
     f = einstein_factor(n)
     n23 = np.cbrt(n * n)
-    return n23 * (2.0 * f - s / f) + 0.5 * (1.0 - n) * f
+    out: FloatArray = n23 * (2.0 * f - s / f) + 0.5 * (1.0 - n) * f
+    return out
 
 
 def dpsi_dnc(n_c: npt.ArrayLike, sigma: npt.ArrayLike) -> FloatArray:
@@ -181,7 +182,10 @@ def cluster_rate_strain(
     n = as_float(n_c)
     g = as_float(strain_rate_per_s)
     n23 = np.cbrt(n * n)
-    return -4.0 * as_float(a) * g * n23 + as_float(b_per_s2) / g * (0.5 * (1.0 - n) + 2.0 * n23)
+    out: FloatArray = -4.0 * as_float(a) * g * n23 + as_float(b_per_s2) / g * (
+        0.5 * (1.0 - n) + 2.0 * n23
+    )
+    return out
 
 
 def cluster_rate_stress(
@@ -218,7 +222,8 @@ def cluster_rate_stress(
     n23 = np.cbrt(n * n)
     erosion = -4.0 * as_float(a) * t_over_eta * n23 / f
     rebonding = as_float(b_per_s2) / t_over_eta * f * (0.5 * (1.0 - n) + 2.0 * n23)
-    return erosion + rebonding
+    out: FloatArray = erosion + rebonding
+    return out
 
 
 def sigma(
@@ -241,4 +246,5 @@ def sigma(
         Σ (dimensionless).
     """
     t_over_eta = as_float(tau_pa) / as_float(eta0_pa_s)
-    return 4.0 * as_float(a) / as_float(b_per_s2) * t_over_eta * t_over_eta
+    out: FloatArray = 4.0 * as_float(a) / as_float(b_per_s2) * t_over_eta * t_over_eta
+    return out

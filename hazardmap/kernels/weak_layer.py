@@ -39,7 +39,10 @@ def critical_stress(
         τ* (Pa), with the computed Σ* of :func:`sigma_star`.
     """
     s_star = sigma_star().sigma_star
-    return as_float(eta0_pa_s) * np.sqrt(as_float(b_per_s2) * s_star / (4.0 * as_float(a)))
+    out: FloatArray = as_float(eta0_pa_s) * np.sqrt(
+        as_float(b_per_s2) * s_star / (4.0 * as_float(a))
+    )
+    return out
 
 
 def kinetic_rate(
