@@ -204,16 +204,26 @@ def _bisect_64_steps(target: np.ndarray, lo: float, hi: float, log: bool) -> np.
 def test_bisect_branch__the_64_numpy_steps_roots_to_their_last_bits() -> None:
     """Issue 13: the compiled bisection (stopping when no bound moves) gives the 64 numpy
     steps' roots: the same floats where numpy's exp is the C library's (a few ulps of ln N
-    apart where numpy has its own SIMD exp), roots of Σ_0 = target to the last bits."""
+    apart where numpy has its own SIMD exp), roots of Σ_0 = target to the last bits.
+
+    Within 1e-3 of Σ* the root is ill-conditioned (dΣ_0/dN → 0 at the fold: one ulp of Σ_0
+    moves N by ~√ulp). There numpy's AVX-512 exp, a few ulps from the C library's, moved the
+    64 steps' roots by up to 5e-9 relative (session 15, an AVX-512 host) with the same
+    residual: the roots are compared by their residuals there, to 8 ulps of the target."""
     fold = fo.sigma_star()
     target = fold.sigma_star + np.exp(np.linspace(fo._X_MIN, fo._X_MAX, 4097))
+    far = target - fold.sigma_star > 1e-3
+    ulp = np.spacing(target)
     for lo, hi, log in (
         (np.log(1e-60), np.log(fold.nc_star), True),
         (fold.nc_star, float(np.nextafter(0.5, 0.0)), False),
     ):
         got = fo._bisect_branch(target, lo, hi, log)
         ref = _bisect_64_steps(target, lo, hi, log)
-        np.testing.assert_allclose(got, ref, rtol=1e-13, atol=0)
+        np.testing.assert_allclose(got[far], ref[far], rtol=1e-13, atol=0)
+        residual_got = np.abs(fo.fixed_point_sigma(got) - target)
+        residual_ref = np.abs(fo.fixed_point_sigma(ref) - target)
+        assert np.all(residual_got[~far] <= residual_ref[~far] + 8 * ulp[~far])
         moderate = (target > fold.sigma_star + 1e-3) & (target < 1e6)
         np.testing.assert_allclose(fo.fixed_point_sigma(got[moderate]), target[moderate], 1e-12)
 
