@@ -9,15 +9,12 @@ from pathlib import Path
 
 from hazardmap.cli.common import frozen_imports, say
 from hazardmap.exceptions import WorkflowError
+from hazardmap.io.small_file import MAX_WORKFLOW_BYTES, read_small_file
 
 log = logging.getLogger("hazardmap")
 
 #: Smallest block side of a chunked run (cells): smaller blocks make a run many times slower.
 MIN_CHUNK_SIZE = 256
-
-#: Largest workflow file :func:`_asks_model_layers` looks into (bytes); a larger one is read
-#: by the workflow loader only.
-PEEK_BYTES = 1 << 20
 
 
 def chunk_size(text: str) -> int:
@@ -51,12 +48,8 @@ def _asks_model_layers(workflow: Path) -> bool:
     weak-layer model layers too), from a quick look before the stack is imported; False if
     it cannot be read or parsed (the workflow loader then says why)."""
     try:
-        with workflow.open("rb") as f:
-            raw = f.read(PEEK_BYTES + 1)
-        output = (
-            tomllib.loads(raw.decode("utf-8")).get("output") if len(raw) <= PEEK_BYTES else None
-        )
-    except (OSError, ValueError, RecursionError):  # ValueError: TOML and UTF-8 errors
+        output = tomllib.loads(read_small_file(workflow, MAX_WORKFLOW_BYTES).decode()).get("output")
+    except (OSError, ValueError, RecursionError):  # ValueError: too large, TOML and UTF-8 errors
         return False
     return isinstance(output, dict) and output.get("layers") == "all"
 

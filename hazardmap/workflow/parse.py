@@ -22,6 +22,12 @@ from hazardmap.exceptions import WorkflowError
 from hazardmap.fields.hazard import ConnectivityParams
 from hazardmap.fields.runout import RunoutParams  # issue 16
 from hazardmap.io.avaframe_options import AvaframeOptions  # issue 14: [output.avaframe]
+from hazardmap.io.small_file import (
+    MAX_WORKFLOW_BYTES,
+    FileTooLargeError,
+    NotRegularFileError,
+    read_small_file,
+)
 from hazardmap.synthetic import check_size
 from hazardmap.workflow.extent import build_extent, build_terrain
 from hazardmap.workflow.model import (
@@ -445,9 +451,17 @@ def parse_workflow(
 
 def _read_toml(path: Path) -> dict[str, Any]:
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_small_file(path, MAX_WORKFLOW_BYTES).decode("utf-8")
     except FileNotFoundError as exc:
         raise WorkflowError(f"workflow {path}: file not found") from exc
+    except NotRegularFileError as exc:
+        raise WorkflowError(f"workflow {path}: {exc}; name a .toml workflow file") from exc
+    except FileTooLargeError as exc:
+        raise WorkflowError(
+            f"workflow {path}: larger than {MAX_WORKFLOW_BYTES // 1024} KiB, far more than a "
+            "workflow needs (a few kB); is it the workflow file? Time series and depth grids "
+            "go in their own files (depth_raster)"
+        ) from exc
     except (OSError, UnicodeDecodeError) as exc:
         raise WorkflowError(f"workflow {path}: cannot read it ({exc})") from exc
     if text.startswith("\ufeff"):

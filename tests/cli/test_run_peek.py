@@ -3,6 +3,7 @@ session 13): a run with the model layers starts their table's thread first."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -43,7 +44,14 @@ def test_asks_model_layers__reads_a_bounded_prefix_only(
 ) -> None:
     wf = tmp_path / "big.toml"
     wf.write_text('[output]\nlayers = "all"\n' + "# padding\n" * 20)
-    monkeypatch.setattr(cli_run, "PEEK_BYTES", 64)
+    monkeypatch.setattr(cli_run, "MAX_WORKFLOW_BYTES", 64)
     assert not cli_run._asks_model_layers(wf)  # larger than the bound: not looked into
-    monkeypatch.setattr(cli_run, "PEEK_BYTES", 4096)
+    monkeypatch.setattr(cli_run, "MAX_WORKFLOW_BYTES", 4096)
     assert cli_run._asks_model_layers(wf)
+
+
+def test_asks_model_layers__does_not_wait_on_a_fifo(tmp_path: Path) -> None:
+    """A FIFO named as the workflow: no writer ever comes; the peek must not block."""
+    fifo = tmp_path / "wf.toml"
+    os.mkfifo(fifo)
+    assert not cli_run._asks_model_layers(fifo)
