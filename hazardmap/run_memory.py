@@ -48,6 +48,9 @@ BYTES_PER_WIND_SETTING = 20
 #: scenario, benchmarks/results/scale.md) and what each further scenario keeps (its flags).
 BYTES_STREAMED_BASE = 24
 BYTES_STREAMED_PER_SCENARIO = 3
+#: Session 15: a streamed run keeps the classes (uint8) of each scenario in a compared pair
+#: until the change layers are written.
+BYTES_STREAMED_PER_COMPARED = 1
 
 
 @dataclass(frozen=True)
@@ -120,6 +123,8 @@ def estimate_run_memory(
     if not streamed:
         return est
     per_cell = BYTES_STREAMED_BASE + BYTES_STREAMED_PER_SCENARIO * (len(wf.scenarios) - 1)
+    compared = {name for pair in wf.compare_pairs for name in pair}
+    per_cell += BYTES_STREAMED_PER_COMPARED * len(compared)
     return RunMemory(est.cells, per_cell, halo, streamed=True)
 
 

@@ -212,10 +212,15 @@ def change_counts(change: xr.DataArray) -> dict[str, int]:
     """Cells per change class (summed block by block)."""
     counts = dict.fromkeys(CHANGE_MEANINGS.values(), 0)
     for rs, cs in _blocks(change):
-        block = np.asarray(change[rs, cs].values)
-        for k, m in CHANGE_MEANINGS.items():
-            counts[m] += int((block == k).sum())
+        add_change_counts(counts, np.asarray(change[rs, cs].values))
     return counts
+
+
+def add_change_counts(counts: dict[str, int], block: npt.NDArray[np.uint8]) -> None:
+    """Add the cells per change class of ``block`` (a part of a change layer) to ``counts``
+    (change meaning → cells; a streamed run sums its strips with it)."""
+    for k, m in CHANGE_MEANINGS.items():
+        counts[m] += int(np.count_nonzero(block == k))
 
 
 def write_comparison_csv(stats: dict[str, dict[str, Any]], path: Path) -> None:
@@ -318,9 +323,12 @@ def summary_dict(
     stats: dict[str, dict[str, Any]],
     depth_means: dict[str, float],
     valid_cells: int,
+    changes: dict[str, dict[str, int]] | None = None,
 ) -> dict[str, Any]:
     """summary.json content from a run's statistics (:func:`summarise`, or summed strip by
-    strip by a streamed run): ``ds`` gives the grid, attributes and layers present."""
+    strip by a streamed run): ``ds`` gives the grid, attributes and layers present;
+    ``changes``: the cells per change class of each compared pair, if already counted
+    (a streamed run's ``ds`` holds no values), else counted from ``ds``."""
     sizes = cell_sizes(ds)
     by_name = {s.name: s for s in wf.scenarios} if wf else {}
     scenarios: dict[str, Any] = {}
@@ -347,7 +355,9 @@ def summary_dict(
         "attribution": ds.attrs.get("data_attribution"),
         "seconds": round(seconds, 3),
     }
-    if "change" in ds:
+    if changes is not None:
+        summary["changes"] = changes
+    elif "change" in ds:
         summary["changes"] = {
             str(p): change_counts(ds["change"].sel(pair=p)) for p in ds["pair"].values
         }

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator, Mapping
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
@@ -34,20 +33,23 @@ import numpy as np
 import numpy.typing as npt
 import xarray as xr
 
+from hazardmap.fields.change import pair_name, with_changes
 from hazardmap.fields.grid import CellSizes, cell_sizes
 from hazardmap.fields.layers import STANDARD_LAYERS, geotiff_standard
 from hazardmap.io import geotiff
 from hazardmap.io import netcdf as nc_writer
 from hazardmap.io.jsonfile import write_json
-from hazardmap.io.strips import GeotiffRows, NetcdfRows
+from hazardmap.io.strips import GeotiffRows, StripWriters
 from hazardmap.kernels import components as kcomp
 from hazardmap.kernels import fused as kfused
+from hazardmap.kernels.classification import CHANGE_MEANINGS, change_class
 from hazardmap.kernels.fused_shade import hillshade_into
 from hazardmap.mapping import ScenarioInput, map_hazard
 from hazardmap.mapping.coords import DepthSums
 from hazardmap.mapping.core import depth_on_grid
 from hazardmap.progress import step
 from hazardmap.statistics import (
+    add_change_counts,
     add_sums,
     class_sums,
     finish_statistics,
@@ -70,8 +72,9 @@ Arr = npt.NDArray[Any]
 
 def streamable(wf: Workflow) -> bool:
     """Whether a workflow's run can be streamed: the standard layers of the fused kernels
-    (no wind, extent, forest, roughness, runout, uncertainty, τ* raster, trigger distance,
-    time series or comparison pairs), written as zlib NetCDF and/or standard GeoTIFFs."""
+    (no wind, extent, forest, roughness, runout, uncertainty, τ* raster, trigger distance
+    or time series), written as zlib NetCDF and/or standard GeoTIFFs; with the change
+    layers of compared pairs (session 15)."""
     out, c = wf.output, wf.connectivity
     plain = all(
         s.wind is None
@@ -86,7 +89,6 @@ def streamable(wf: Workflow) -> bool:
         and out.layers == "standard"
         and out.geotiff_layers == "standard"
         and out.netcdf_compression == "zlib"
-        and not wf.compare_pairs
         and not wf.uncertainty
         and wf.runout is None
         and wf.terrain.forest_raster is None
@@ -120,6 +122,8 @@ class _Scenario:
     flags: kfused.ScenarioArrays  #: W, F, T on the whole grid; no float layers
     sums: dict[str, dict[str, float]] = field(default_factory=dict)
     depth_sums: DepthSums = field(default_factory=DepthSums)  #: of the snow_depth layer
+    #: the hazard classes on the whole grid, kept for the change layers (in a compared pair)
+    classes: npt.NDArray[np.uint8] | None = None
 
 
 def _no_floats() -> npt.NDArray[np.float32]:
@@ -185,13 +189,14 @@ def template(
         attrs=attrs,
         layers=STANDARD_LAYERS,
     )
+    small = with_changes(small, list(wf.compare_pairs))  # as outputs.write_run adds them
     variables: dict[str, Any] = {}
     for name, var in small.variables.items():
         if name in ("x", "y"):
             var = xr.Variable(var.dims, dem[name].values, var.attrs, var.encoding)
         elif "y" in var.dims:
             shape = tuple(dem.sizes.get(d, n) for d, n in zip(var.dims, var.shape, strict=True))
-            chunks = tuple(1 if d == "scenario" else -1 for d in var.dims)
+            chunks = tuple(1 if d in ("scenario", "pair") else -1 for d in var.dims)
             data = nc_writer.placeholder(shape, var.dtype, chunks)
             var = xr.Variable(var.dims, data, var.attrs, var.encoding)
         variables[str(name)] = var
@@ -219,121 +224,6 @@ def strips(ny: int, rows: int = STREAM_ROWS) -> Iterator[tuple[int, int]]:
         yield r0, min(ny, r0 + rows)
 
 
-class _Writers:
-    """The run's NetCDF (if asked) and GeoTIFF writers, fed strips in one worker thread."""
-
-    def __init__(self, ds: xr.Dataset, stage: Path, formats: tuple[str, ...]) -> None:
-        tags = geotiff.run_tags(ds)
-        self.nc: NetcdfRows | None = None
-        self.tifs: dict[tuple[str, int | None], GeotiffRows] = {}
-        if "geotiff" in formats:
-            self._open_tifs(ds, stage, tags)
-        self.pool = ThreadPoolExecutor(1, thread_name_prefix="strip-writer")
-        self.tif_pool = ThreadPoolExecutor(1, thread_name_prefix="strip-tif")  # session 7
-        self.cog_pool = ThreadPoolExecutor(2, thread_name_prefix="cog-copy")
-        self.side_pool = ThreadPoolExecutor(1, thread_name_prefix="strip-side")
-        self.pending: list[Future[None]] = []
-        if "netcdf" in formats:  # the NetCDF writer's first job, while the first strip is mapped
-            self.pending.append(self.pool.submit(self._open_netcdf, ds, stage / "hazard.nc"))
-        self.side_jobs: list[Future[None]] = []
-        self.buffers: dict[tuple[str, int], Arr] = {}
-        self.submitted = 0
-
-    def _open_tifs(self, ds: xr.Dataset, stage: Path, tags: dict[str, str]) -> None:
-        (stage / "terrain").mkdir(exist_ok=True)
-        for name in (n for n in geotiff_standard("terrain") if n in ds.data_vars):
-            self.tifs[name, None] = GeotiffRows(ds[name], stage / "terrain" / f"{name}.tif", tags)
-        shade = ds["elevation"].rename("hillshade").copy(deep=False)  # not the template's attrs
-        shade.attrs = {"long_name": "hillshade (sun from NW, 45°)", "units": "1"}
-        self.tifs["hillshade", None] = GeotiffRows(shade, stage / "terrain" / "hillshade.tif", tags)
-        for k, scen in enumerate(str(s) for s in ds["scenario"].values):
-            (stage / scen).mkdir(exist_ok=True)
-            for name in (n for n in STANDARD_LAYERS if n in geotiff_standard("scenario")):
-                da = ds[name].isel(scenario=k)
-                self.tifs[name, k] = GeotiffRows(da, stage / scen / f"{name}.tif", tags)
-
-    def submit(
-        self, r0: int, layers: list[tuple[str, int | None, Arr]], after: Callable[[], None]
-    ) -> None:
-        """Write ``layers`` (name, scenario index, rows from ``r0``) while the caller computes
-        the next strip: the NetCDF rows and ``after`` (sums of the strip) in one worker, the
-        GeoTIFF rows in another (each in strip order: the statistics' digits)."""
-        self.wait()
-        self.pending = [
-            self.pool.submit(self._write_nc, r0, layers, after),
-            self.tif_pool.submit(self._write_tifs, r0, layers),
-        ]
-        self.submitted += 1
-
-    def _open_netcdf(self, ds: xr.Dataset, path: Path) -> None:
-        """``hazard.nc`` but for the grids' data (session 10: off the run's serial start)."""
-        nc_writer.write_structure(*nc_writer.cf_dataset(ds), path)
-        self.nc = NetcdfRows(path)
-
-    def _write_nc(
-        self, r0: int, layers: list[tuple[str, int | None, Arr]], after: Callable[[], None]
-    ) -> None:
-        for name, index, values in layers:
-            if self.nc is not None and name != "hillshade":
-                self.nc.write(name, values, r0, index)
-        after()
-
-    def _write_tifs(self, r0: int, layers: list[tuple[str, int | None, Arr]]) -> None:
-        for name, index, values in layers:
-            tif = self.tifs.get((name, index))
-            if tif is not None:
-                tif.write(values, r0)
-
-    def buffer(self, name: str, rows: int, cols: int, dtype: type[np.generic]) -> Arr:
-        """A strip's work array, reused every other strip (the worker has the other one):
-        fresh arrays cost page faults, a quarter of a streamed run's CPU."""
-        key = (name, self.submitted % 2)
-        buf = self.buffers.get(key)
-        if buf is None or buf.shape[0] < rows or buf.shape[1] != cols or buf.dtype != dtype:
-            buf = self.buffers[key] = np.empty((rows, cols), dtype)
-        return buf[:rows]
-
-    def side(self, job: Callable[[], None]) -> None:
-        """Run ``job`` in a second worker thread, jobs in order (the hillshade strips)."""
-        self.side_jobs.append(self.side_pool.submit(job))
-
-    def wait(self) -> None:
-        pending, self.pending = self.pending, []
-        errors = [e for job in pending if (e := job.exception()) is not None]  # both finished
-        if errors:  # before an error is raised: no writer left running
-            raise errors[0]
-
-    def finish(self, names: tuple[str, ...]) -> list[Future[None]]:
-        """COG copies of the layers ``names`` (all scenarios), two at a time."""
-        self.wait()
-        for job in self.side_jobs:
-            job.result()
-        self.side_jobs.clear()
-        done = [t for (n, _), t in self.tifs.items() if n in names]
-        for key in [k for k in self.tifs if k[0] in names]:
-            del self.tifs[key]
-        return [self.cog_pool.submit(t.finish) for t in done]
-
-    def close_netcdf(self, coords: Mapping[str, Arr]) -> None:
-        """Close the NetCDF (setting ``coords``) and flush it to disk, once every strip is in."""
-        nc, self.nc = self.nc, None
-        if nc is not None:
-            nc.close(coords, flush=True)
-
-    def close(self, coords: Mapping[str, Arr] | None = None) -> None:
-        """Wait for the writers, remove unfinished temporaries, close the NetCDF (setting
-        ``coords``); also after a failure (a writer's error is raised after the clean-up)."""
-        try:
-            self.wait()
-        finally:
-            for pool in (self.side_pool, self.cog_pool, self.tif_pool, self.pool):
-                pool.shutdown()
-            for t in self.tifs.values():
-                t.abort()
-            if self.nc is not None:
-                self.nc.close(coords)
-
-
 @dataclass
 class _Grid:
     """The DEM as float32 rows, its cell sizes, and the valid cells counted so far."""
@@ -343,7 +233,9 @@ class _Grid:
     valid_cells: int = 0
 
 
-def _terrain_strip(g: _Grid, w: _Writers, r0: int, r1: int) -> list[tuple[str, int | None, Arr]]:
+def _terrain_strip(
+    g: _Grid, w: StripWriters, r0: int, r1: int
+) -> list[tuple[str, int | None, Arr]]:
     """Elevation, slope, aspect (and hillshade) of rows r0..r1−1, with a one-row halo."""
     ny, nx = g.z.shape
     a, b = max(0, r0 - 1), min(ny, r1 + 1)
@@ -370,7 +262,7 @@ def _hillshade_strip(g: _Grid, tif: GeotiffRows, r0: int, r1: int) -> None:
     tif.write(shade, r0)
 
 
-def _first_pass(g: _Grid, scens: list[_Scenario], w: _Writers) -> None:
+def _first_pass(g: _Grid, scens: list[_Scenario], w: StripWriters) -> None:
     """Terrain and every scenario's first-pass layers, strip by strip, written as computed."""
     nx = g.z.shape[1]
     for r0, r1 in strips(g.z.shape[0]):
@@ -403,7 +295,7 @@ def _first_pass(g: _Grid, scens: list[_Scenario], w: _Writers) -> None:
 def _second_pass(
     g: _Grid,
     s: _Scenario,
-    w: _Writers,
+    w: StripWriters,
     connectivity: int,
     previous: kcomp.Components | None,
     last: bool,
@@ -416,7 +308,8 @@ def _second_pass(
     nx = g.z.shape[1]
     for r0, r1 in strips(g.z.shape[0]):
         rows = slice(r0, r1)
-        remote, hazard = (w.buffer(n, r1 - r0, nx, np.uint8) for n in ("remote", "hazard"))
+        remote = w.buffer("remote", r1 - r0, nx, np.uint8)
+        hazard = w.buffer("hazard", r1 - r0, nx, np.uint8) if s.classes is None else s.classes[rows]
         kfused.classes_into(
             _flags_view(s.flags, rows, []), (comp.labels[rows], hit), remote, hazard
         )
@@ -428,13 +321,32 @@ def _second_pass(
     return comp
 
 
+def _change_pass(
+    scens: list[_Scenario], pairs: list[tuple[str, str]], w: StripWriters
+) -> dict[str, dict[str, int]]:
+    """The change layer of each compared pair (:func:`~hazardmap.kernels.classification.
+    change_class` of the two scenarios' kept classes) by strip, written; its cells per
+    change class (summary.json's ``changes``)."""
+    kept = {s.name: s.classes for s in scens if s.classes is not None}
+    changes: dict[str, dict[str, int]] = {}
+    for j, (a, b) in enumerate(pairs):
+        counts = changes[pair_name(a, b)] = dict.fromkeys(CHANGE_MEANINGS.values(), 0)
+        ka, kb = kept[a], kept[b]
+        assert ka is not None and kb is not None
+        for r0, r1 in strips(ka.shape[0]):
+            change = change_class(ka[r0:r1], kb[r0:r1])
+            w.submit(r0, [("change", j, change)], partial(add_change_counts, counts, change))
+    return changes
+
+
 def _stream(
     ds: xr.Dataset, dem: xr.DataArray, scens: list[_Scenario], wf: Workflow, stage: Path
-) -> int:
-    """Both passes into ``stage``; the number of valid cells."""
+) -> tuple[int, dict[str, dict[str, int]] | None]:
+    """Both passes (and the change layers) into ``stage``; the number of valid cells and
+    the cells per change class of each compared pair (None without pairs)."""
     formats = wf.output.formats
     g = _Grid(np.asarray(dem.values, np.float32), cell_sizes(ds))
-    w = _Writers(ds, stage, formats)
+    w = StripWriters(ds, stage, formats)
     coords: dict[str, Arr] = {}
     try:
         _first_pass(g, scens, w)
@@ -445,19 +357,25 @@ def _stream(
             "depth_max_m": np.array([mx for _, mx in stats]),
         }
         w.buffers.clear()  # the first pass's strips (issue 13: the peak RSS)
+        pairs = list(wf.compare_pairs)
+        for s in (s for s in scens if any(s.name in pair for pair in pairs)):
+            s.classes = np.empty(g.z.shape, np.uint8)  # 1 B/cell each (session 15)
         previous = None
         for k, s in enumerate(scens):
             last = k == len(scens) - 1
             previous = _second_pass(g, s, w, wf.connectivity.connectivity, previous, last)
             s.flags = _flags_view(s.flags, slice(0, 0), [])  # W, F, T no longer needed
         del previous
-        copies += w.finish(("remote_trigger", "hazard_class"))
+        changes = _change_pass(scens, pairs, w) if pairs else None
+        copies += w.finish(("remote_trigger", "hazard_class", "change"))
         w.close_netcdf(coords)  # flushed to disk while the last COG copies run
         for future in copies:
             future.result()
     finally:
         w.close(coords)
-    return g.valid_cells
+        for s in scens:
+            s.classes = None
+    return g.valid_cells, changes
 
 
 def stream_workflow(
@@ -480,10 +398,11 @@ def stream_workflow(
     formats = wf.output.formats
     with staged_directory(out_dir, overwrite) as stage:
         with step(f"mapped and wrote {len(scens)} scenarios by strips"):
-            valid = _stream(ds, dem, scens, wf, stage)
+            valid, changes = _stream(ds, dem, scens, wf, stage)
         stats = {s.name: finish_statistics(s.sums) for s in scens}
         means = {s.name: s.depth_sums.mean_max[0] for s in scens}
-        summary = summary_dict(ds, wf, time.perf_counter() - start, stats, means, valid)
+        seconds = time.perf_counter() - start
+        summary = summary_dict(ds, wf, seconds, stats, means, valid, changes)
         if "netcdf" in formats and "geotiff" not in formats:  # as outputs.write_all
             views = {*(n for n in STANDARD_LAYERS if n in geotiff_standard("scenario")), "change"}
             write_band_views(stage / "hazard.nc", views)

@@ -10,6 +10,7 @@ from pathlib import Path
 from hazardmap.run_memory import (
     AUTO_CHUNK_CELLS,
     BYTES_STREAMED_BASE,
+    BYTES_STREAMED_PER_COMPARED,
     BYTES_STREAMED_PER_SCENARIO,
     choose_chunks,
     estimate_run_memory,
@@ -53,3 +54,16 @@ def test_streamed_run_stays_in_memory_above_the_auto_chunk_size(
     assert choose_chunks(streamed, None, memory_gb=64.0) is None  # streamed: in memory
     # the budget still decides: 67M cells x 27 B = 1.7 GiB
     assert choose_chunks(streamed, None, memory_gb=1.0) is not None
+
+
+def test_compared_scenarios_are_streamed_and_their_classes_counted(
+    write_workflow: Callable[..., Path],
+) -> None:
+    """Session 15: the default pairs (b against a) no longer stop streaming; the streamed
+    run keeps both scenarios' classes (1 B/cell each) for the change layer."""
+    wf = load_workflow(write_workflow(WF.replace("[compare]\npairs = []\n", ""), "wf.toml"))
+    assert wf.compare_pairs == (("a", "b"),)
+    assert streamable(wf)
+    streamed = estimate_run_memory(wf, (8192, 8192), 5.0, streamed=True)
+    expected = BYTES_STREAMED_BASE + BYTES_STREAMED_PER_SCENARIO + 2 * BYTES_STREAMED_PER_COMPARED
+    assert streamed.bytes_per_cell == expected

@@ -1,9 +1,10 @@
 """The streamed in-memory run (issue 13) against the in-memory run: the same files.
 
 A DEM of 1300 × 700 cells (two strips, the second partial; partial 512² NetCDF chunks) with
-nodata, two scenarios: every NetCDF variable's stored values, dtype, chunks, filters and
-attributes, every GeoTIFF's values, tags, colours, overviews and sidecars, summary.json —
-equal; the GeoTIFFs stay valid COGs and the QGIS project is written.
+nodata, two scenarios (or three, with compared pairs and their change layers): every NetCDF
+variable's stored values, dtype, chunks, filters and attributes, every GeoTIFF's values,
+tags, colours, overviews and sidecars, summary.json — equal; the GeoTIFFs stay valid COGs
+and the QGIS project is written.
 """
 
 from __future__ import annotations
@@ -35,9 +36,9 @@ depth_m = 0.45
 [[scenario]]
 name = "{second}"
 {second_depth}
-
+{extra}
 [compare]
-pairs = []  # change layers need two whole class layers: not streamed
+{pairs}
 
 [output]
 dir = "{out}"
@@ -68,7 +69,19 @@ def _depth_raster(dem: Path, path: Path) -> Path:
     return path
 
 
-def _run(tmp: Path, name: str, stream: bool, formats: str, second: str) -> Path:
+#: The third scenario and the pairs of the compared run (session 15: streamed too).
+THIRD = '\n[[scenario]]\nname = "hs_c"\ndepth_m = 0.6\n'
+PAIRS = 'pairs = [["hs45", "hs_uniform"], ["hs_uniform", "hs_c"], ["hs_c", "hs45"]]'
+
+
+def _run(
+    tmp: Path,
+    name: str,
+    stream: bool,
+    formats: str,
+    second: str,
+    compared: bool = False,
+) -> Path:
     calls = len(STREAMED)
     dem = tmp / "dem.tif"
     if not dem.exists():
@@ -79,7 +92,13 @@ def _run(tmp: Path, name: str, stream: bool, formats: str, second: str) -> Path:
         second_depth = "depth_m = 0.8"
     out = tmp / name
     text = WORKFLOW.format(
-        dem=dem, out=out, formats=formats, second=f"hs_{second}", second_depth=second_depth
+        dem=dem,
+        out=out,
+        formats=formats,
+        second=f"hs_{second}",
+        second_depth=second_depth,
+        extra=THIRD if compared else "",
+        pairs=PAIRS if compared else "pairs = []",
     )
     (tmp / f"{name}.toml").write_text(text)
     run_workflow(load_workflow(tmp / f"{name}.toml"), stream=stream)
@@ -166,12 +185,21 @@ def _summary(path: Path) -> dict[str, Any]:
     return doc
 
 
-@pytest.mark.parametrize("second", ["uniform", "raster"])
-def test_streamed_run_writes_the_in_memory_files(tmp_path: Path, second: str) -> None:
+@pytest.mark.parametrize(
+    ("second", "compared"), [("uniform", False), ("raster", False), ("uniform", True)]
+)
+def test_streamed_run_writes_the_in_memory_files(
+    tmp_path: Path, second: str, compared: bool
+) -> None:
+    """With ``compared``: three scenarios and three pairs (each scenario in two): the
+    change layers (NetCDF, changes/*.tif) and summary.json's change counts too."""
     formats = '["netcdf", "geotiff"]'
-    ref = _run(tmp_path, "memory", False, formats, second)
-    new = _run(tmp_path, "stream", True, formats, second)
+    ref = _run(tmp_path, "memory", False, formats, second, compared)
+    new = _run(tmp_path, "stream", True, formats, second, compared)
     assert _files(ref) == _files(new)
+    if compared:
+        assert len(list((new / "changes").glob("*.tif"))) == 3
+        assert len(_summary(new)["changes"]) == 3
     _assert_same_netcdf(ref / "hazard.nc", new / "hazard.nc")
     for tif in sorted(ref.rglob("*.tif")):
         _assert_same_tif(tif, new / tif.relative_to(ref))
@@ -196,6 +224,8 @@ def test_streamable_refuses_what_needs_whole_arrays(tmp_path: Path) -> None:
         formats='["netcdf", "png"]',
         second="b",
         second_depth="depth_m = 1",
+        extra="",
+        pairs="",
     )
     (tmp_path / "wf.toml").write_text(text)
     wf = load_workflow(tmp_path / "wf.toml")
