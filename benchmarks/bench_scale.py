@@ -18,6 +18,9 @@ demo       ``hazardmap run workflows/demo.toml`` (every format) / gdaldem on the
 help       ``hazardmap --help`` wall (absolute: the machine's load shows in it)         ≤ 0.3 s
 nc_bytes   the ``full`` job's NetCDF / the same variables by netCDF4 (zlib 1 + shuffle)  ≤ 1.10
 tif_bytes  its GeoTIFFs / the same layers by the pre-change COG options (ZSTD 3)         ≤ 1.10
+full_scen  each extra scenario of the ``full`` job (3 compared scenarios: their change     —
+           layers too) / the ``full`` job: (t(3) − t(1)) / 2 / t(1); no target, the
+           ``scenario`` row's I/O-inclusive counterpart (session 15)
 =========  ===========================================================================  ========
 
 Ratios are taken pair by pair (run i against reference run i) and their median reported:
@@ -65,7 +68,7 @@ CRS = "EPSG:32632"
 ORIGIN = (600_000.0, 5_250_000.0)
 DEPTH_M = 0.45
 EXTRA_DEPTHS_M = (0.6, 0.8)
-ROWS = ("full", "compute", "scenario", "rss", "demo", "help", "nc_bytes", "tif_bytes")
+ROWS = ("full", "compute", "scenario", "rss", "demo", "help", "nc_bytes", "tif_bytes", "full_scen")
 
 #: The GeoTIFF writer's COG options before issue 13 (io/writers.py at 4673598): the
 #: reference of the ``tif_bytes`` row.
@@ -82,8 +85,12 @@ WAVES = (
 )
 
 WORKFLOW = (
-    '[dem]\npath = "{dem}"\n\n[[scenario]]\nname = "s"\ndepth_m = {depth}\n\n'
+    '[dem]\npath = "{dem}"\n\n[[scenario]]\nname = "s"\ndepth_m = {depth}\n\n{extra}'
     '[output]\ndir = "{out}"\nformats = ["netcdf", "geotiff"]\n'
+)
+#: The ``full_scen`` row's two further scenarios (compared with the first by default).
+EXTRA_SCENARIOS = "".join(
+    f'[[scenario]]\nname = "s{k}"\ndepth_m = {d}\n\n' for k, d in enumerate(EXTRA_DEPTHS_M, 2)
 )
 
 #: Child wrapper: runs argv[1:], prints wall time and the child's peak RSS as JSON.
@@ -208,9 +215,9 @@ def gdaldem(dem: Path, work: Path) -> Run:
     return run
 
 
-def workflow(work: Path, dem: Path, name: str) -> Path:
+def workflow(work: Path, dem: Path, name: str, extra: str = "") -> Path:
     wf = work / f"{name}.toml"
-    wf.write_text(WORKFLOW.format(dem=dem, depth=DEPTH_M, out=work / f"out_{name}"))
+    wf.write_text(WORKFLOW.format(dem=dem, depth=DEPTH_M, out=work / f"out_{name}", extra=extra))
     return wf
 
 
@@ -224,6 +231,7 @@ TARGETS = {
     "help": ("≤ 0.3 s", 0.3),
     "nc_bytes": ("≤ 1.10", 1.10),
     "tif_bytes": ("≤ 1.10", 1.10),
+    "full_scen": ("— (information)", None),
 }
 
 
@@ -237,11 +245,12 @@ class Row:
     ratio: float | None = None
     details: dict[str, Any] = field(default_factory=dict)
     target: str = ""
-    met: bool = False
+    met: bool | None = False  # None: a row without a target
 
     def __post_init__(self) -> None:
         self.target, limit = TARGETS[self.row]
-        self.met = (self.ratio if self.ratio is not None else self.measured) <= limit
+        value = self.ratio if self.ratio is not None else self.measured
+        self.met = None if limit is None else value <= limit
 
 
 def median(xs: list[float]) -> float:
@@ -259,6 +268,7 @@ class Samples:
 
     gdaldem: list[Run] = field(default_factory=list)
     full: list[Run] = field(default_factory=list)
+    full3: list[Run] = field(default_factory=list)  # session 15: 3 compared scenarios
     one_s: list[float] = field(default_factory=list)
     many_s: list[float] = field(default_factory=list)
     demo: list[Run] = field(default_factory=list)
@@ -276,13 +286,18 @@ def measure(
     """Run every measurement ``repeats`` times, each next to a gdaldem run (``unstreamed``:
     the full job also without the streamed write, next to it)."""
     wf = workflow(work, dem, "full")
+    wf3 = workflow(work, dem, "full3", EXTRA_SCENARIOS)
     demo = REPO / "workflows" / "demo.toml"
     s = Samples()
     for i in range(repeats):
         s.gdaldem.append(gdaldem(dem, work))
-        if _wants(only, "full", "rss", "nc_bytes", "tif_bytes"):
+        if _wants(only, "full", "rss", "nc_bytes", "tif_bytes", "full_scen"):
             s.full.append(
                 run_child([*HAZARDMAP, "run", str(wf), "--overwrite", "--chunk-size", "0"])
+            )
+        if _wants(only, "full_scen"):
+            s.full3.append(
+                run_child([*HAZARDMAP, "run", str(wf3), "--overwrite", "--chunk-size", "0"])
             )
             if unstreamed:
                 s.unstreamed.append(run_child([sys.executable, "-c", UNSTREAMED, str(wf)]))
@@ -319,6 +334,18 @@ def time_rows(s: Samples, size: int, quick: bool) -> list[Row]:
         if s.unstreamed:
             rss["unstreamed_peak_rss_b_per_cell"] = max(r.maxrss_b for r in s.unstreamed) / cells
         rows.append(Row("rss", what, peak / cells, "B/cell", details=rss))
+    if s.full3:
+        one, many = [r.wall_s for r in s.full], [r.wall_s for r in s.full3]
+        extra = [(m - o) / 2 for m, o in zip(many, one, strict=True)]
+        what = "each extra compared scenario of the full job / the full job (3 vs 1)"
+        details = {
+            "one_s": one,
+            "three_s": many,
+            "three_peak_rss_b": max(r.maxrss_b for r in s.full3),
+        }
+        rows.append(
+            Row("full_scen", what, median(extra), "s", median(one), paired(extra, one), details)
+        )
     if s.one_s:
         what, one = "map_hazard + load, no I/O / gdaldem", s.one_s
         rows.append(Row("compute", what, median(one), "s", g_med, paired(one, g), ref))
