@@ -209,11 +209,13 @@ def test_streamed_run_writes_the_in_memory_files(
     assert (ref / "comparison.csv").read_text() == (new / "comparison.csv").read_text()
 
 
-def test_streamed_netcdf_only_run(tmp_path: Path) -> None:
-    ref = _run(tmp_path, "memory", False, '["netcdf"]', "uniform")
-    new = _run(tmp_path, "stream", True, '["netcdf"]', "uniform")
-    assert _files(ref) == _files(new)  # band views, no GeoTIFF
+@pytest.mark.parametrize("compared", [False, True])
+def test_streamed_netcdf_only_run(tmp_path: Path, compared: bool) -> None:
+    ref = _run(tmp_path, "memory", False, '["netcdf"]', "uniform", compared)
+    new = _run(tmp_path, "stream", True, '["netcdf"]', "uniform", compared)
+    assert _files(ref) == _files(new)  # band views (the change layer's too), no GeoTIFF
     _assert_same_netcdf(ref / "hazard.nc", new / "hazard.nc")
+    assert _summary(ref) == _summary(new)
 
 
 def test_streamable_refuses_what_needs_whole_arrays(tmp_path: Path) -> None:
