@@ -210,10 +210,15 @@ def all_statistics(ds: xr.Dataset) -> dict[str, dict[str, Any]]:
 
 def change_counts(change: xr.DataArray) -> dict[str, int]:
     """Cells per change class (summed block by block)."""
-    counts = dict.fromkeys(CHANGE_MEANINGS.values(), 0)
+    counts = zero_change_counts()
     for rs, cs in _blocks(change):
         add_change_counts(counts, np.asarray(change[rs, cs].values))
     return counts
+
+
+def zero_change_counts() -> dict[str, int]:
+    """Cells per change class, none counted yet (change meaning → 0, in class order)."""
+    return dict.fromkeys(CHANGE_MEANINGS.values(), 0)
 
 
 def add_change_counts(counts: dict[str, int], block: npt.NDArray[np.uint8]) -> None:

@@ -4,13 +4,16 @@ An in-memory run of a large grid held its whole result (31 B/cell) and its inter
 before writing; here only the DEM and what must be global stay in memory — per scenario the
 collapse domain W, the flat zones F and the triggerable flag T (3 B/cell) for scipy's
 ``label``, and one scenario's component labels (4 B/cell) at a time. Two passes over strips
-of :data:`STREAM_ROWS` rows:
+of :data:`STREAM_ROWS` rows, and the change layers:
 
 1. terrain (``kernels.fused.terrain_into`` with a one-row halo), every scenario's depth,
    thickness, τ, τ/τ* and flags (``scenario_into``), the hillshade: written (``io.strips``)
    in a worker thread while the next strip is computed; triggerable areas summed as they pass;
 2. per scenario: the components of W, then remote-trigger flags and classes by strip
-   (``classes_into``), written the same way, the class areas summed.
+   (``classes_into``), written the same way, the class areas summed; the classes of a
+   scenario in a compared pair are kept whole (1 B/cell);
+3. per compared pair (session 15): its change layer by strip (``change_class`` of the two
+   kept class layers), written the same way, the cells per change class summed.
 
 Same files as the in-memory run (tests/test_stream_run.py): the same kernels on the same
 cells, statistics summed over the same strips in order, ``map_hazard``'s structure from a
@@ -42,7 +45,7 @@ from hazardmap.io.jsonfile import write_json
 from hazardmap.io.strips import GeotiffRows, StripWriters
 from hazardmap.kernels import components as kcomp
 from hazardmap.kernels import fused as kfused
-from hazardmap.kernels.classification import CHANGE_MEANINGS, change_class
+from hazardmap.kernels.classification import change_class
 from hazardmap.kernels.fused_shade import hillshade_into
 from hazardmap.mapping import ScenarioInput, map_hazard
 from hazardmap.mapping.coords import DepthSums
@@ -57,6 +60,7 @@ from hazardmap.statistics import (
     summary_dict,
     trigger_sums,
     write_tables,
+    zero_change_counts,
 )
 from hazardmap.workflow import Workflow
 
@@ -324,15 +328,14 @@ def _second_pass(
 def _change_pass(
     scens: list[_Scenario], pairs: list[tuple[str, str]], w: StripWriters
 ) -> dict[str, dict[str, int]]:
-    """The change layer of each compared pair (:func:`~hazardmap.kernels.classification.
-    change_class` of the two scenarios' kept classes) by strip, written; its cells per
-    change class (summary.json's ``changes``)."""
+    """The change layer of each compared pair, by strip, written: ``change_class`` of the
+    two scenarios' kept classes (:mod:`hazardmap.kernels.classification`). Returns each
+    pair's cells per change class (summary.json's ``changes``)."""
     kept = {s.name: s.classes for s in scens if s.classes is not None}
     changes: dict[str, dict[str, int]] = {}
     for j, (a, b) in enumerate(pairs):
-        counts = changes[pair_name(a, b)] = dict.fromkeys(CHANGE_MEANINGS.values(), 0)
+        counts = changes[pair_name(a, b)] = zero_change_counts()
         ka, kb = kept[a], kept[b]
-        assert ka is not None and kb is not None
         for r0, r1 in strips(ka.shape[0]):
             change = change_class(ka[r0:r1], kb[r0:r1])
             w.submit(r0, [("change", j, change)], partial(add_change_counts, counts, change))
