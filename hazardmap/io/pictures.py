@@ -43,6 +43,10 @@ Extent = tuple[float, float, float, float]
 #: Characters of the worker's error output quoted in the message of a failed drawing.
 ERROR_TAIL_CHARS = 2000
 
+#: The start of the worker's last stdout line, before its drawing time (s): found among
+#: whatever else a library may print there.
+SECONDS_LINE = "hazardmap-pictures-seconds"
+
 
 @dataclass(frozen=True)
 class MapBase:
@@ -216,10 +220,7 @@ class PictureWorker:
                 f"drawing the PNG pictures failed (worker exit code {rc}): "
                 f"{text[-ERROR_TAIL_CHARS:] or 'no message'}"
             )
-        try:  # the child's last line: its drawing time (nothing if no part came)
-            return float(said.split()[-1]) if said else 0.0
-        except ValueError:  # something else on its stdout: the time is only logged
-            return 0.0
+        return _drawing_seconds(said)
 
     def stop(self) -> None:
         """Kill the child if it still runs (no picture is written after this returns)."""
@@ -235,6 +236,19 @@ class PictureWorker:
                 except BrokenPipeError:
                     pass
         self._errors.close()
+
+
+def _drawing_seconds(said: str) -> float:
+    """The drawing time the worker printed (:data:`SECONDS_LINE`) in its stdout ``said``;
+    0.0 if it printed none (no part came) or an unreadable one (the time is only logged)."""
+    for line in reversed(said.splitlines()):
+        key, _, value = line.strip().partition(" ")
+        if key == SECONDS_LINE:
+            try:
+                return float(value)
+            except ValueError:
+                return 0.0
+    return 0.0
 
 
 def _child() -> int:
@@ -272,7 +286,7 @@ def _child() -> int:
             print(f"{type(exc).__name__}: {exc}", file=sys.stderr)
             return 1
     if start is not None:
-        print(f"{time.perf_counter() - start:.3f}")
+        print(f"{SECONDS_LINE} {time.perf_counter() - start:.3f}", flush=True)
     return 0
 
 

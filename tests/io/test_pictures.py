@@ -159,3 +159,15 @@ def test_the_worker_imports_this_hazardmap_not_the_working_directorys(
     finally:
         worker.stop()
     assert (tmp_path / "out" / "hs40" / "quicklook.png").is_file()
+
+
+def test_the_drawing_time_is_found_among_other_output() -> None:
+    """A library printing to the worker's stdout does not hide its drawing time."""
+    from hazardmap.io.pictures import SECONDS_LINE, _drawing_seconds
+
+    assert _drawing_seconds(f"{SECONDS_LINE} 1.250") == 1.25
+    noisy = f"Fontconfig warning: ignoring C.UTF-8\n{SECONDS_LINE} 0.750\nbye\n"
+    assert _drawing_seconds(noisy) == 0.75
+    assert _drawing_seconds("") == 0.0  # no part came
+    assert _drawing_seconds(f"{SECONDS_LINE} soon") == 0.0  # unreadable: only logged
+    assert _drawing_seconds("3.5") == 0.0  # a bare number is someone else's
