@@ -200,6 +200,8 @@ def test_streamed_run_writes_the_in_memory_files(
     if compared:
         assert len(list((new / "changes").glob("*.tif"))) == 3
         assert len(_summary(new)["changes"]) == 3
+    for text in ("hazardmap.qgs", *(f"hazard_bands/{v.name}" for v in ref.glob("hazard_bands/*"))):
+        assert (ref / text).read_text() == (new / text).read_text(), text  # relative paths
     _assert_same_netcdf(ref / "hazard.nc", new / "hazard.nc")
     for tif in sorted(ref.rglob("*.tif")):
         _assert_same_tif(tif, new / tif.relative_to(ref))
