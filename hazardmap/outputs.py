@@ -21,7 +21,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from functools import partial
 from pathlib import Path
@@ -31,10 +31,9 @@ import numpy as np
 import numpy.typing as npt
 import xarray as xr
 
-from hazardmap.fields import terrain as ft
 from hazardmap.fields.backend import is_lazy
 from hazardmap.fields.change import with_changes
-from hazardmap.fields.grid import CellSizes, cell_sizes, grid_crs
+from hazardmap.fields.grid import CellSizes, cell_sizes
 from hazardmap.fields.layers import TERRAIN_LAYERS, geotiff_standard
 from hazardmap.fields.season import season_geotiff_layers
 from hazardmap.io import geotiff
@@ -48,15 +47,11 @@ from hazardmap.io.geotiff_run import (
     run_grid,
 )
 from hazardmap.io.jsonfile import write_json
-from hazardmap.io.map_info import map_info
+from hazardmap.io.map_parts import picture_parts
 from hazardmap.io.netcdf import open_result
 from hazardmap.io.netcdf_bands import write_band_views
 from hazardmap.io.pictures import (
-    Comparison,
-    MapBase,
-    Part,
     PictureWorker,
-    ScenarioMaps,
     draw_pictures,
 )
 from hazardmap.io.staging import staged_directory
@@ -174,48 +169,6 @@ def _write_layer(
             same.remember(da, path)
     if after is not None:
         after(da, path)
-
-
-#: Largest side (pixels) of the maps drawn in PNGs; bigger grids are decimated.
-PNG_MAX_PIXELS = 2048
-
-
-def _decimated(ds: xr.Dataset) -> xr.Dataset:
-    """Every k-th cell (nearest) so that maps stay under :data:`PNG_MAX_PIXELS` a side."""
-    step = max(1, int(np.ceil(max(ds.sizes["y"], ds.sizes["x"]) / PNG_MAX_PIXELS)))
-    if step == 1:
-        return ds
-    small = ds[["elevation", "hazard_class"]].isel(
-        y=slice(None, None, step), x=slice(None, None, step)
-    )
-    result: xr.Dataset = small.rio.write_transform(small.rio.transform(recalc=True))
-    return result
-
-
-def picture_parts(ds: xr.Dataset, stage: Path, stats: dict[str, dict[str, Any]]) -> Iterator[Part]:
-    """What the run's pictures are drawn from, part by part (:mod:`hazardmap.io.pictures`):
-    the maps decimated to :data:`PNG_MAX_PIXELS` and their hillshade, then each scenario's
-    classes, τ/τ* and map information, then the summary's ``stats`` for the comparisons."""
-    small = _decimated(ds)
-    shade = np.asarray(ft.hillshade(small["elevation"].load(), cell_sizes(small)))
-    b = ds.rio.bounds()
-    width_m = float(cell_sizes(ds).dx_m.mean() * ds.sizes["x"])
-    geographic = bool(grid_crs(ds).is_geographic)
-    yield MapBase(stage, shade, (b[0], b[2], b[1], b[3]), width_m, geographic)
-    step = ds.sizes["x"] // small.sizes["x"] or 1
-    for scen in (str(s) for s in ds["scenario"].values):
-        classes = np.asarray(small["hazard_class"].sel(scenario=scen).values)
-        ratio = None
-        if "stress_ratio" in ds:
-            da = ds["stress_ratio"].sel(scenario=scen)
-            if small is not ds:
-                da = da.isel(y=slice(None, None, step), x=slice(None, None, step))
-                da = da[: shade.shape[0], : shade.shape[1]]
-            ratio = np.asarray(da.values)
-        yield ScenarioMaps(scen, classes, ratio, map_info(ds, scen))
-    depths = [float(v) for v in ds["depth_mean_m"].values] if "depth_mean_m" in ds else None
-    times = np.asarray(ds["time"].values) if "time" in ds.coords else None
-    yield Comparison(stats, depths, times)
 
 
 def write_pngs(ds: xr.Dataset, stage: Path, stats: dict[str, dict[str, Any]]) -> None:

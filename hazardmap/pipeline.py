@@ -314,13 +314,14 @@ def run_workflow(
         dem = load_dem(wf, chunks, stream)  # (timed with the mapping, as before)
         check_formats(wf, dem)
         inputs = _stream_inputs(wf, dem, stream)
-        if inputs is not None:  # issue 13: computed and written by strips
-            summary = stream_workflow(
-                wf, dem, inputs, _run_attrs(wf), out_dir, overwrite, start, run_log.text
-            )
-            return RunResult(out_dir, summary, time.perf_counter() - start)
         pictures = start_pictures(wf.output.formats)  # issue 13: imports while we map
         try:
+            if inputs is not None:  # issue 13: computed and written by strips
+                attrs = _run_attrs(wf)
+                summary = stream_workflow(
+                    wf, dem, inputs, attrs, out_dir, overwrite, start, run_log.text, pictures
+                )
+                return RunResult(out_dir, summary, time.perf_counter() - start)
             with step(f"read the inputs and mapped {len(wf.scenarios)} scenarios"):
                 ds = map_workflow(wf, chunks, dem)
             wf = expand_series(wf)  # issue 17: a depth time series -> one scenario per step

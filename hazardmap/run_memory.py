@@ -51,6 +51,9 @@ BYTES_STREAMED_PER_SCENARIO = 3
 #: Session 15: a streamed run keeps the classes (uint8) of each scenario in a compared pair
 #: until the change layers are written.
 BYTES_STREAMED_PER_COMPARED = 1
+#: Session 15: with PNGs, each scenario's map layers (classes and τ/τ*, 5 B on every k-th
+#: cell; k ≥ 2 for a streamed grid: ≤ 1.25 B/cell) and what the pictures are drawn from.
+BYTES_STREAMED_PNG_PER_SCENARIO = 2
 
 
 @dataclass(frozen=True)
@@ -125,6 +128,8 @@ def estimate_run_memory(
     per_cell = BYTES_STREAMED_BASE + BYTES_STREAMED_PER_SCENARIO * (len(wf.scenarios) - 1)
     compared = {name for pair in wf.compare_pairs for name in pair}
     per_cell += BYTES_STREAMED_PER_COMPARED * len(compared)
+    if "png" in wf.output.formats:
+        per_cell += BYTES_STREAMED_PNG_PER_SCENARIO * len(wf.scenarios)
     return RunMemory(est.cells, per_cell, halo, streamed=True)
 
 

@@ -30,7 +30,7 @@ from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -42,6 +42,8 @@ from hazardmap.fields.layers import STANDARD_LAYERS, geotiff_standard
 from hazardmap.io import geotiff
 from hazardmap.io import netcdf as nc_writer
 from hazardmap.io.jsonfile import write_json
+from hazardmap.io.map_parts import MapStrips, picture_parts
+from hazardmap.io.pictures import PictureWorker, draw_pictures
 from hazardmap.io.strips import GeotiffRows, StripWriters
 from hazardmap.kernels import components as kcomp
 from hazardmap.kernels import fused as kfused
@@ -50,7 +52,7 @@ from hazardmap.kernels.fused_shade import hillshade_into
 from hazardmap.mapping import ScenarioInput, map_hazard
 from hazardmap.mapping.coords import DepthSums
 from hazardmap.mapping.core import depth_on_grid
-from hazardmap.progress import step
+from hazardmap.progress import log_progress, step
 from hazardmap.statistics import (
     add_change_counts,
     add_sums,
@@ -78,7 +80,7 @@ def streamable(wf: Workflow) -> bool:
     """Whether a workflow's run can be streamed: the standard layers of the fused kernels
     (no wind, extent, forest, roughness, runout, uncertainty, τ* raster, trigger distance
     or time series), written as zlib NetCDF and/or standard GeoTIFFs; with the change
-    layers of compared pairs (session 15)."""
+    layers of compared pairs and the PNG pictures (session 15)."""
     out, c = wf.output, wf.connectivity
     plain = all(
         s.wind is None
@@ -89,7 +91,7 @@ def streamable(wf: Workflow) -> bool:
     )
     return (
         plain
-        and set(out.formats) <= {"netcdf", "geotiff"}
+        and set(out.formats) <= {"netcdf", "geotiff", "png"}
         and out.layers == "standard"
         and out.geotiff_layers == "standard"
         and out.netcdf_compression == "zlib"
@@ -230,11 +232,13 @@ def strips(ny: int, rows: int = STREAM_ROWS) -> Iterator[tuple[int, int]]:
 
 @dataclass
 class _Grid:
-    """The DEM as float32 rows, its cell sizes, and the valid cells counted so far."""
+    """The DEM as float32 rows, its cell sizes, the valid cells counted so far and the PNG
+    maps' layers gathered so far (None: no PNG asked for)."""
 
     z: npt.NDArray[np.float32]
     sizes: CellSizes
     valid_cells: int = 0
+    maps: MapStrips | None = None
 
 
 def _terrain_strip(
@@ -282,6 +286,8 @@ def _first_pass(g: _Grid, scens: list[_Scenario], w: StripWriters) -> None:
             out = _flags_view(s.flags, rows, floats)
             depth = s.depth if isinstance(s.depth, float) else s.depth[rows]
             kfused.scenario_into(layers[1][2], depth, s.params, out)
+            if g.maps is not None:
+                g.maps.take("stress_ratio", s.index, out.stress_ratio, r0)
             per_scenario.append(out)
             layers += [(n, s.index, getattr(out, n)) for n in FIRST_PASS]
 
@@ -317,6 +323,8 @@ def _second_pass(
         kfused.classes_into(
             _flags_view(s.flags, rows, []), (comp.labels[rows], hit), remote, hazard
         )
+        if g.maps is not None:
+            g.maps.take("hazard_class", s.index, hazard, r0)
 
         def sums(rows: slice = rows, hazard: Arr = hazard) -> None:
             add_sums(s.sums, class_sums(hazard, strip_area(g.sizes, rows, hazard.shape)))
@@ -342,13 +350,22 @@ def _change_pass(
     return changes
 
 
+class _Streamed(NamedTuple):
+    """What a streamed run found besides its files."""
+
+    valid_cells: int
+    changes: dict[str, dict[str, int]] | None  #: cells per change class of each pair
+    maps: xr.Dataset | None  #: the PNG maps' layers (None: no PNG asked for)
+
+
 def _stream(
     ds: xr.Dataset, dem: xr.DataArray, scens: list[_Scenario], wf: Workflow, stage: Path
-) -> tuple[int, dict[str, dict[str, int]] | None]:
-    """Both passes (and the change layers) into ``stage``; the number of valid cells and
-    the cells per change class of each compared pair (None without pairs)."""
+) -> _Streamed:
+    """Both passes (and the change layers) into ``stage``."""
     formats = wf.output.formats
     g = _Grid(np.asarray(dem.values, np.float32), cell_sizes(ds))
+    if "png" in formats:
+        g.maps = MapStrips.of(g.z.shape, len(scens))
     w = StripWriters(ds, stage, formats)
     coords: dict[str, Arr] = {}
     try:
@@ -378,7 +395,8 @@ def _stream(
         w.close(coords)
         for s in scens:
             s.classes = None
-    return g.valid_cells, changes
+    maps = g.maps.dataset(ds, g.z) if g.maps is not None else None
+    return _Streamed(g.valid_cells, changes, maps)
 
 
 def stream_workflow(
@@ -390,8 +408,10 @@ def stream_workflow(
     overwrite: bool,
     start: float,
     run_log: Callable[[], str] | None = None,
+    pictures: PictureWorker | None = None,
 ) -> dict[str, Any]:
-    """Map and write a streamable workflow (:func:`streamable`) atomically; its summary."""
+    """Map and write a streamable workflow (:func:`streamable`) atomically; its summary.
+    ``pictures``: the worker that draws the PNGs (else drawn here), stopped by the caller."""
     from hazardmap.io.netcdf_bands import write_band_views
     from hazardmap.io.qgis_project import write_run_project
     from hazardmap.io.staging import staged_directory
@@ -401,11 +421,13 @@ def stream_workflow(
     formats = wf.output.formats
     with staged_directory(out_dir, overwrite) as stage:
         with step(f"mapped and wrote {len(scens)} scenarios by strips"):
-            valid, changes = _stream(ds, dem, scens, wf, stage)
+            done = _stream(ds, dem, scens, wf, stage)
         stats = {s.name: finish_statistics(s.sums) for s in scens}
         means = {s.name: s.depth_sums.mean_max[0] for s in scens}
         seconds = time.perf_counter() - start
-        summary = summary_dict(ds, wf, seconds, stats, means, valid, changes)
+        summary = summary_dict(ds, wf, seconds, stats, means, done.valid_cells, done.changes)
+        if done.maps is not None:  # as outputs.write_all: the worker draws meanwhile
+            _pictures(ds, means, stage, summary, done.maps, pictures)
         if "netcdf" in formats and "geotiff" not in formats:  # as outputs.write_all
             views = {*(n for n in STANDARD_LAYERS if n in geotiff_standard("scenario")), "change"}
             write_band_views(stage / "hazard.nc", views)
@@ -416,6 +438,27 @@ def stream_workflow(
         write_json(summary, stage / "summary.json")
         if wf.output.per_tile and wf.dem.tiles and "geotiff" in formats:
             geotiff.cut_run_to_tiles(stage, list(wf.dem.tiles))
+        if done.maps is not None and pictures is not None:
+            log_progress("wrote png", pictures.wait())
         if run_log is not None:
             (stage / "hazardmap.log").write_text(run_log(), encoding="utf-8")
     return summary
+
+
+def _pictures(
+    ds: xr.Dataset,
+    means: dict[str, float],
+    stage: Path,
+    summary: dict[str, Any],
+    maps: xr.Dataset,
+    pictures: PictureWorker | None,
+) -> None:
+    """The run's PNGs from the gathered ``maps``: handed to ``pictures`` (wait for it
+    later) or drawn here; ``means``: each scenario's mean depth (the comparison plot's)."""
+    depths = ("scenario", [means[str(n)] for n in ds["scenario"].values])
+    parts = picture_parts(ds.assign_coords(depth_mean_m=depths), stage, summary["scenarios"], maps)
+    if pictures is not None:
+        pictures.draw(parts)
+        return
+    with step("wrote png"):
+        draw_pictures(parts)

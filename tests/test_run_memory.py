@@ -12,6 +12,7 @@ from hazardmap.run_memory import (
     BYTES_STREAMED_BASE,
     BYTES_STREAMED_PER_COMPARED,
     BYTES_STREAMED_PER_SCENARIO,
+    BYTES_STREAMED_PNG_PER_SCENARIO,
     choose_chunks,
     estimate_run_memory,
 )
@@ -67,3 +68,13 @@ def test_compared_scenarios_are_streamed_and_their_classes_counted(
     streamed = estimate_run_memory(wf, (8192, 8192), 5.0, streamed=True)
     expected = BYTES_STREAMED_BASE + BYTES_STREAMED_PER_SCENARIO + 2 * BYTES_STREAMED_PER_COMPARED
     assert streamed.bytes_per_cell == expected
+
+
+def test_pictures_of_a_streamed_run_are_counted(write_workflow: Callable[..., Path]) -> None:
+    """Session 15: PNGs no longer stop streaming; each scenario's map layers are counted."""
+    text = WF.replace('formats = ["netcdf", "geotiff"]', 'formats = ["netcdf", "png"]')
+    wf = load_workflow(write_workflow(text, "wf.toml"))
+    assert streamable(wf)
+    streamed = estimate_run_memory(wf, (8192, 8192), 5.0, streamed=True)
+    expected = BYTES_STREAMED_BASE + BYTES_STREAMED_PER_SCENARIO
+    assert streamed.bytes_per_cell == expected + 2 * BYTES_STREAMED_PNG_PER_SCENARIO

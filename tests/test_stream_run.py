@@ -211,6 +211,24 @@ def test_streamed_run_writes_the_in_memory_files(
     assert (ref / "comparison.csv").read_text() == (new / "comparison.csv").read_text()
 
 
+def test_streamed_run_draws_the_in_memory_pictures(tmp_path: Path) -> None:
+    """Session 15: with PNGs the run is streamed too; its maps are drawn from the same
+    cells (every k-th, gathered by strip): the same PNG bytes, quicklooks, τ/τ* maps and
+    comparison plots. The DEM is 2 × 2 decimated (2600 rows > 2048)."""
+    dem = _dem(tmp_path / "dem.tif", 2600, 700)
+    assert dem.exists()
+    formats = '["netcdf", "geotiff", "png"]'
+    ref = _run(tmp_path, "memory", False, formats, "uniform", True)
+    new = _run(tmp_path, "stream", True, formats, "uniform", True)
+    assert _files(ref) == _files(new)
+    pngs = sorted(ref.rglob("*.png"))
+    assert len(pngs) == 3 * 2 + 2  # quicklook and τ/τ* per scenario, 2 comparisons
+    for png in pngs:
+        assert png.read_bytes() == (new / png.relative_to(ref)).read_bytes(), png.name
+    _assert_same_netcdf(ref / "hazard.nc", new / "hazard.nc")
+    assert _summary(ref) == _summary(new)
+
+
 @pytest.mark.parametrize("compared", [False, True])
 def test_streamed_netcdf_only_run(tmp_path: Path, compared: bool) -> None:
     ref = _run(tmp_path, "memory", False, '["netcdf"]', "uniform", compared)
@@ -225,7 +243,7 @@ def test_streamable_refuses_what_needs_whole_arrays(tmp_path: Path) -> None:
     text = WORKFLOW.format(
         dem=dem,
         out=tmp_path / "o",
-        formats='["netcdf", "png"]',
+        formats='["netcdf", "gpkg"]',
         second="b",
         second_depth="depth_m = 1",
         extra="",
@@ -233,9 +251,10 @@ def test_streamable_refuses_what_needs_whole_arrays(tmp_path: Path) -> None:
     )
     (tmp_path / "wf.toml").write_text(text)
     wf = load_workflow(tmp_path / "wf.toml")
-    assert not stream_run.streamable(wf)  # PNG maps need whole layers
-    (tmp_path / "wf.toml").write_text(text.replace('"png"', '"geotiff"'))
-    assert stream_run.streamable(load_workflow(tmp_path / "wf.toml"))
+    assert not stream_run.streamable(wf)  # the zones' polygons need whole layers
+    for ok in ('"geotiff"', '"png"'):  # PNG maps: every k-th cell, gathered by strip
+        (tmp_path / "wf.toml").write_text(text.replace('"gpkg"', ok))
+        assert stream_run.streamable(load_workflow(tmp_path / "wf.toml"))
 
 
 def test_a_failing_strip_write_leaves_no_output(
