@@ -42,7 +42,7 @@ from hazardmap.fields.layers import STANDARD_LAYERS, geotiff_standard
 from hazardmap.io import geotiff
 from hazardmap.io import netcdf as nc_writer
 from hazardmap.io.jsonfile import write_json
-from hazardmap.io.map_parts import MapStrips, picture_parts
+from hazardmap.io.map_parts import MapStrips, PictureFeed, picture_parts
 from hazardmap.io.pictures import PictureWorker, draw_pictures
 from hazardmap.io.strips import GeotiffRows, StripWriters
 from hazardmap.kernels import components as kcomp
@@ -356,16 +356,27 @@ class _Streamed(NamedTuple):
     valid_cells: int
     changes: dict[str, dict[str, int]] | None  #: cells per change class of each pair
     maps: xr.Dataset | None  #: the PNG maps' layers (None: no PNG asked for)
+    feed: PictureFeed | None  #: the worker's picture parts, but the last (None: no worker)
 
 
 def _stream(
-    ds: xr.Dataset, dem: xr.DataArray, scens: list[_Scenario], wf: Workflow, stage: Path
+    ds: xr.Dataset,
+    dem: xr.DataArray,
+    scens: list[_Scenario],
+    wf: Workflow,
+    stage: Path,
+    *,
+    pictures: PictureWorker | None = None,
 ) -> _Streamed:
-    """Both passes (and the change layers) into ``stage``."""
+    """Both passes (and the change layers) into ``stage``; with PNGs and a ``pictures``
+    worker, each scenario's maps are handed to it as soon as its classes are done."""
     formats = wf.output.formats
     g = _Grid(np.asarray(dem.values, np.float32), cell_sizes(ds))
+    small, feed = None, None
     if "png" in formats:
         g.maps = MapStrips.of(g.z.shape, len(scens))
+        small = g.maps.dataset(ds, g.z)  # its arrays are filled as the strips pass
+        feed = PictureFeed(pictures, ds, stage, small) if pictures is not None else None
     w = StripWriters(ds, stage, formats)
     coords: dict[str, Arr] = {}
     try:
@@ -385,18 +396,23 @@ def _stream(
             last = k == len(scens) - 1
             previous = _second_pass(g, s, w, wf.connectivity.connectivity, previous, last)
             s.flags = _flags_view(s.flags, slice(0, 0), [])  # W, F, T no longer needed
+            if feed is not None:  # its classes (this pass) and τ/τ* (the first) are in
+                feed.scenario(s.name)
         del previous
         changes = _change_pass(scens, pairs, w) if pairs else None
         copies += w.finish(("remote_trigger", "hazard_class", "change"))
         w.close_netcdf(coords)  # flushed to disk while the last COG copies run
         for future in copies:
             future.result()
+    except BaseException:
+        if feed is not None:
+            feed.close()
+        raise
     finally:
         w.close(coords)
         for s in scens:
             s.classes = None
-    maps = g.maps.dataset(ds, g.z) if g.maps is not None else None
-    return _Streamed(g.valid_cells, changes, maps)
+    return _Streamed(g.valid_cells, changes, small, feed)
 
 
 def stream_workflow(
@@ -412,53 +428,62 @@ def stream_workflow(
 ) -> dict[str, Any]:
     """Map and write a streamable workflow (:func:`streamable`) atomically; its summary.
     ``pictures``: the worker that draws the PNGs (else drawn here), stopped by the caller."""
-    from hazardmap.io.netcdf_bands import write_band_views
-    from hazardmap.io.qgis_project import write_run_project
     from hazardmap.io.staging import staged_directory
 
     ds = template(wf, dem, inputs, attrs)
     scens = _scenarios(wf, dem, inputs)
-    formats = wf.output.formats
     with staged_directory(out_dir, overwrite) as stage:
         with step(f"mapped and wrote {len(scens)} scenarios by strips"):
-            done = _stream(ds, dem, scens, wf, stage)
-        stats = {s.name: finish_statistics(s.sums) for s in scens}
-        means = {s.name: s.depth_sums.mean_max[0] for s in scens}
-        seconds = time.perf_counter() - start
-        summary = summary_dict(ds, wf, seconds, stats, means, done.valid_cells, done.changes)
-        if done.maps is not None:  # as outputs.write_all: the worker draws meanwhile
-            _pictures(ds, means, stage, summary, done.maps, pictures)
-        if "netcdf" in formats and "geotiff" not in formats:  # as outputs.write_all
-            views = {*(n for n in STANDARD_LAYERS if n in geotiff_standard("scenario")), "change"}
-            write_band_views(stage / "hazard.nc", views)
-        if "geotiff" in formats:
-            with step("wrote the QGIS project"):
-                write_run_project(ds, stage)
-        write_tables(summary, stage, len(scens))
-        write_json(summary, stage / "summary.json")
-        if wf.output.per_tile and wf.dem.tiles and "geotiff" in formats:
-            geotiff.cut_run_to_tiles(stage, list(wf.dem.tiles))
-        if done.maps is not None and pictures is not None:
-            log_progress("wrote png", pictures.wait())
+            done = _stream(ds, dem, scens, wf, stage, pictures=pictures)
+        try:
+            stats = {s.name: finish_statistics(s.sums) for s in scens}
+            means = {s.name: s.depth_sums.mean_max[0] for s in scens}
+            seconds = time.perf_counter() - start
+            summary = summary_dict(ds, wf, seconds, stats, means, done.valid_cells, done.changes)
+            if done.maps is not None:  # the worker has drawn the maps meanwhile
+                _comparisons(ds, means, stage, summary, done)
+            _write_tail(ds, wf, stage, summary, len(scens))
+            if done.feed is not None and pictures is not None:
+                log_progress("wrote png", pictures.wait())
+        finally:
+            if done.feed is not None:
+                done.feed.close()
         if run_log is not None:
             (stage / "hazardmap.log").write_text(run_log(), encoding="utf-8")
     return summary
 
 
-def _pictures(
-    ds: xr.Dataset,
-    means: dict[str, float],
-    stage: Path,
-    summary: dict[str, Any],
-    maps: xr.Dataset,
-    pictures: PictureWorker | None,
+def _write_tail(
+    ds: xr.Dataset, wf: Workflow, stage: Path, summary: dict[str, Any], n_scenarios: int
 ) -> None:
-    """The run's PNGs from the gathered ``maps``: handed to ``pictures`` (wait for it
-    later) or drawn here; ``means``: each scenario's mean depth (the comparison plot's)."""
+    """What is written from the other files and the summary (as ``outputs.write_all``):
+    the band views, the QGIS project, the tables, summary.json, the per-tile cuts."""
+    from hazardmap.io.netcdf_bands import write_band_views
+    from hazardmap.io.qgis_project import write_run_project
+
+    formats = wf.output.formats
+    if "netcdf" in formats and "geotiff" not in formats:
+        views = {*(n for n in STANDARD_LAYERS if n in geotiff_standard("scenario")), "change"}
+        write_band_views(stage / "hazard.nc", views)
+    if "geotiff" in formats:
+        with step("wrote the QGIS project"):
+            write_run_project(ds, stage)
+    write_tables(summary, stage, n_scenarios)
+    write_json(summary, stage / "summary.json")
+    if wf.output.per_tile and wf.dem.tiles and "geotiff" in formats:
+        geotiff.cut_run_to_tiles(stage, list(wf.dem.tiles))
+
+
+def _comparisons(
+    ds: xr.Dataset, means: dict[str, float], stage: Path, summary: dict[str, Any], done: _Streamed
+) -> None:
+    """The comparison plots, to the worker (its last part), or every picture drawn here
+    (no worker); ``means``: each scenario's mean depth (the comparison plot's)."""
+    assert done.maps is not None
     depths = ("scenario", [means[str(n)] for n in ds["scenario"].values])
-    parts = picture_parts(ds.assign_coords(depth_mean_m=depths), stage, summary["scenarios"], maps)
-    if pictures is not None:
-        pictures.draw(parts)
+    ds = ds.assign_coords(depth_mean_m=depths)
+    if done.feed is not None:
+        done.feed.finish(ds, summary["scenarios"])
         return
     with step("wrote png"):
-        draw_pictures(parts)
+        draw_pictures(picture_parts(ds, stage, summary["scenarios"], done.maps))

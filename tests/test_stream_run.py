@@ -115,9 +115,9 @@ SKIP = ("history", "workflow")
 def _spy(monkeypatch: pytest.MonkeyPatch) -> None:
     real = stream_run._stream
 
-    def spy(*args: Any) -> int:
+    def spy(*args: Any, **kwargs: Any) -> Any:
         STREAMED.append(args[-1])
-        return real(*args)
+        return real(*args, **kwargs)
 
     monkeypatch.setattr(stream_run, "_stream", spy)
 
@@ -211,10 +211,17 @@ def test_streamed_run_writes_the_in_memory_files(
     assert (ref / "comparison.csv").read_text() == (new / "comparison.csv").read_text()
 
 
-def test_streamed_run_draws_the_in_memory_pictures(tmp_path: Path) -> None:
+@pytest.mark.parametrize("worker", [True, False])
+def test_streamed_run_draws_the_in_memory_pictures(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, worker: bool
+) -> None:
     """Session 15: with PNGs the run is streamed too; its maps are drawn from the same
     cells (every k-th, gathered by strip): the same PNG bytes, quicklooks, τ/τ* maps and
-    comparison plots. The DEM is 2 × 2 decimated (2600 rows > 2048)."""
+    comparison plots. The DEM is 2 × 2 decimated (2600 rows > 2048). ``worker``: each
+    scenario's maps handed to the picture worker as the run goes on; else (one core) all
+    drawn in the run's process at its end."""
+    if not worker:
+        monkeypatch.setattr("hazardmap.pipeline.start_pictures", lambda formats: None)
     dem = _dem(tmp_path / "dem.tif", 2600, 700)
     assert dem.exists()
     formats = '["netcdf", "geotiff", "png"]'
@@ -257,9 +264,12 @@ def test_streamable_refuses_what_needs_whole_arrays(tmp_path: Path) -> None:
         assert stream_run.streamable(load_workflow(tmp_path / "wf.toml"))
 
 
+@pytest.mark.parametrize("formats", ['["netcdf", "geotiff"]', '["netcdf", "png"]'])
 def test_a_failing_strip_write_leaves_no_output(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, formats: str
 ) -> None:
+    """Also with PNGs: the picture worker, fed as the run goes, is told there is no more
+    (the run does not wait for it) and stopped; no picture is left."""
     from hazardmap.io import strips
 
     real = strips.NetcdfRows.write
@@ -271,6 +281,7 @@ def test_a_failing_strip_write_leaves_no_output(
 
     monkeypatch.setattr(strips.NetcdfRows, "write", failing)
     with pytest.raises(OSError, match="disk full"):
-        _run(tmp_path, "stream", True, '["netcdf", "geotiff"]', "uniform")
+        _run(tmp_path, "stream", True, formats, "uniform")
     assert not (tmp_path / "stream").exists()  # atomic: nothing, not half a run
     assert not list(tmp_path.rglob("*.strips.tif"))
+    assert not list(tmp_path.rglob("*.png"))

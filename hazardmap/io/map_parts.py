@@ -9,6 +9,7 @@ hazard classes and τ/τ*. An in-memory run decimates its Dataset here; a stream
 
 from __future__ import annotations
 
+import queue
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,7 +22,7 @@ import xarray as xr
 from hazardmap.fields import terrain as ft
 from hazardmap.fields.grid import cell_sizes, grid_crs
 from hazardmap.io.map_info import map_info
-from hazardmap.io.pictures import Comparison, MapBase, Part, ScenarioMaps
+from hazardmap.io.pictures import Comparison, MapBase, Part, PictureWorker, ScenarioMaps
 
 #: Largest side (pixels) of the maps drawn in PNGs; bigger grids are decimated.
 PNG_MAX_PIXELS = 2048
@@ -65,20 +66,35 @@ def picture_parts(
     ``small``: the decimated map layers if already gathered (a streamed run, session 15:
     its ``ds`` gives the grid, coordinates and attributes; its layers are not read)."""
     small = _decimated(ds) if small is None else small
+    yield map_base(ds, stage, small)
+    for scen in (str(s) for s in ds["scenario"].values):
+        yield scenario_maps(ds, small, scen)
+    yield comparison(ds, stats)
+
+
+def map_base(ds: xr.Dataset, stage: Path, small: xr.Dataset) -> MapBase:
+    """The first part: the maps' hillshade (of ``small``'s elevation), extent and scale."""
     shade = np.asarray(ft.hillshade(small["elevation"].load(), cell_sizes(small)))
     b = ds.rio.bounds()
     width_m = float(cell_sizes(ds).dx_m.mean() * ds.sizes["x"])
     geographic = bool(grid_crs(ds).is_geographic)
-    yield MapBase(stage, shade, (b[0], b[2], b[1], b[3]), width_m, geographic)
-    for scen in (str(s) for s in ds["scenario"].values):
-        classes = np.asarray(small["hazard_class"].sel(scenario=scen).values)
-        ratio = None
-        if "stress_ratio" in small:
-            ratio = np.asarray(small["stress_ratio"].sel(scenario=scen).values)
-        yield ScenarioMaps(scen, classes, ratio, map_info(ds, scen))
+    return MapBase(stage, shade, (b[0], b[2], b[1], b[3]), width_m, geographic)
+
+
+def scenario_maps(ds: xr.Dataset, small: xr.Dataset, scenario: str) -> ScenarioMaps:
+    """A scenario's part: its classes and τ/τ* on the maps' grid, its map information."""
+    classes = np.asarray(small["hazard_class"].sel(scenario=scenario).values)
+    ratio = None
+    if "stress_ratio" in small:
+        ratio = np.asarray(small["stress_ratio"].sel(scenario=scenario).values)
+    return ScenarioMaps(scenario, classes, ratio, map_info(ds, scenario))
+
+
+def comparison(ds: xr.Dataset, stats: dict[str, dict[str, Any]]) -> Comparison:
+    """The last part: the summary's ``stats``, the mean depths and a series' times."""
     depths = [float(v) for v in ds["depth_mean_m"].values] if "depth_mean_m" in ds else None
     times = np.asarray(ds["time"].values) if "time" in ds.coords else None
-    yield Comparison(stats, depths, times)
+    return Comparison(stats, depths, times)
 
 
 @dataclass
@@ -106,14 +122,45 @@ class MapStrips:
         self.layers[name][index, at : at + len(rows)] = rows
 
     def dataset(self, ds: xr.Dataset, z: npt.NDArray[np.float32]) -> xr.Dataset:
-        """The maps' layers as :func:`picture_parts` takes them,
-        on the coordinates and CRS of the run's grid ``ds`` (DEM ``z``)."""
+        """The maps' layers as :func:`picture_parts` takes them, on the coordinates and CRS
+        of the run's grid ``ds`` (DEM ``z``). Its arrays are this object's own, not copies
+        (rioxarray copies what it georeferences: the grid is georeferenced first), so it
+        can be made before the strips fill them."""
         every = slice(None, None, self.step)
-        grid = ("scenario", "y", "x")
-        small = xr.Dataset(
-            {"elevation": (("y", "x"), z[every, every])}
-            | {name: (grid, values) for name, values in self.layers.items()},
-            coords={c: ds[c].values[every] for c in ("y", "x")}
-            | {"scenario": ds["scenario"].values},
+        coords = {c: ds[c].values[every] for c in ("y", "x")} | {"scenario": ds["scenario"].values}
+        grid = decimated_map_layers(xr.Dataset(coords=coords).rio.write_crs(grid_crs(ds)))
+        layers = {"elevation": (("y", "x"), z[every, every])}
+        return grid.assign(
+            layers | {n: (("scenario", "y", "x"), v) for n, v in self.layers.items()}
         )
-        return decimated_map_layers(small.rio.write_crs(grid_crs(ds)))
+
+
+class PictureFeed:
+    """A streamed run's picture parts, handed to the picture worker as each is ready
+    (session 15): the map base when the run starts, a scenario's maps once its classes are
+    done, the comparisons once the summary is; the worker draws while the run goes on.
+    ``small``: the maps' layers (:meth:`MapStrips.dataset`), filled as the run goes."""
+
+    def __init__(
+        self, worker: PictureWorker, ds: xr.Dataset, stage: Path, small: xr.Dataset
+    ) -> None:
+        self.ds, self.small = ds, small
+        self.parts: queue.SimpleQueue[Part | None] = queue.SimpleQueue()
+        self.closed = False
+        worker.draw(iter(self.parts.get, None))  # the worker's sender waits on the queue
+        self.parts.put(map_base(ds, stage, small))
+
+    def scenario(self, name: str) -> None:
+        """Scenario ``name``'s maps: its classes and τ/τ* are in ``small``."""
+        self.parts.put(scenario_maps(self.ds, self.small, name))
+
+    def finish(self, ds: xr.Dataset, stats: dict[str, dict[str, Any]]) -> None:
+        """The comparisons (``ds`` with the mean depths, the summary's ``stats``); the end."""
+        self.parts.put(comparison(ds, stats))
+        self.close()
+
+    def close(self) -> None:
+        """No more parts (also after a failure: the worker's sender then stops waiting)."""
+        if not self.closed:
+            self.closed = True
+            self.parts.put(None)
