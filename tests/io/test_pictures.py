@@ -12,6 +12,7 @@ from PIL import Image
 
 from hazardmap import outputs
 from hazardmap.exceptions import OutputError
+from hazardmap.io.map_parts import picture_parts
 from hazardmap.io.pictures import (
     Comparison,
     MapBase,
@@ -32,7 +33,7 @@ def ds() -> xr.Dataset:
 
 
 def _pictures(ds: xr.Dataset, stage: Path) -> list[Part]:
-    return list(outputs.picture_parts(ds, stage, outputs.summarise(ds, None, 1.0)["scenarios"]))
+    return list(picture_parts(ds, stage, outputs.summarise(ds, None, 1.0)["scenarios"]))
 
 
 def test_picture_parts__base_then_each_scenario_then_the_comparison(
