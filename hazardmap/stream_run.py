@@ -373,13 +373,13 @@ def _stream(
     formats = wf.output.formats
     g = _Grid(np.asarray(dem.values, np.float32), cell_sizes(ds))
     small, feed = None, None
-    if "png" in formats:
-        g.maps = MapStrips.of(g.z.shape, len(scens))
-        small = g.maps.dataset(ds, g.z)  # its arrays are filled as the strips pass
-        feed = PictureFeed(pictures, ds, stage, small) if pictures is not None else None
     w = StripWriters(ds, stage, formats)
     coords: dict[str, Arr] = {}
     try:
+        if "png" in formats:
+            g.maps = MapStrips.of(g.z.shape, len(scens))
+            small = g.maps.dataset(ds, g.z)  # its arrays are filled as the strips pass
+            feed = PictureFeed(pictures, ds, stage, small) if pictures is not None else None
         _first_pass(g, scens, w)
         copies = w.finish(("slope", "hillshade", *FIRST_PASS))
         stats = [s.depth_sums.mean_max for s in scens]
@@ -443,8 +443,8 @@ def stream_workflow(
             if done.maps is not None:  # the worker has drawn the maps meanwhile
                 _comparisons(ds, means, stage, summary, done)
             _write_tail(ds, wf, stage, summary, len(scens))
-            if done.feed is not None and pictures is not None:
-                log_progress("wrote png", pictures.wait())
+            if done.feed is not None:
+                log_progress("wrote png", done.feed.wait())
         finally:
             if done.feed is not None:
                 done.feed.close()

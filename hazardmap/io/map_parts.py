@@ -144,11 +144,11 @@ class PictureFeed:
     def __init__(
         self, worker: PictureWorker, ds: xr.Dataset, stage: Path, small: xr.Dataset
     ) -> None:
-        self.ds, self.small = ds, small
+        self.ds, self.small, self.worker = ds, small, worker
         self.parts: queue.SimpleQueue[Part | None] = queue.SimpleQueue()
+        self.parts.put(map_base(ds, stage, small))  # made before the sender waits on us
         self.closed = False
-        worker.draw(iter(self.parts.get, None))  # the worker's sender waits on the queue
-        self.parts.put(map_base(ds, stage, small))
+        worker.draw(iter(self.parts.get, None))
 
     def scenario(self, name: str) -> None:
         """Scenario ``name``'s maps: its classes and τ/τ* are in ``small``."""
@@ -158,6 +158,10 @@ class PictureFeed:
         """The comparisons (``ds`` with the mean depths, the summary's ``stats``); the end."""
         self.parts.put(comparison(ds, stats))
         self.close()
+
+    def wait(self) -> float:
+        """Wait for the worker (after :meth:`finish`); the seconds it drew for."""
+        return self.worker.wait()
 
     def close(self) -> None:
         """No more parts (also after a failure: the worker's sender then stops waiting)."""
